@@ -13,6 +13,8 @@ LAYER_COMMANDS = {
     "dataset": "surrogate.cli",
     "surrogate": "surrogate.cli",
     "envs": "cage_env.envs.cli",
+    "reproduce": "studies.reproduce.cli",
+    "rl": "studies.rl.cli",
 }
 
 
