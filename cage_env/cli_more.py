@@ -9,6 +9,7 @@ import sys
 # pay for optuna or torch at start-up.
 LAYER_COMMANDS = {
     "search": "studies.search.cli",
+    "search-benchmark": "studies.search.cli",
     "bench": "studies.bench.cli",
     "dataset": "surrogate.cli",
     "surrogate": "surrogate.cli",

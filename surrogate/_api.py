@@ -90,8 +90,6 @@ class SurrogateSearchBackend:
 
 def search_backend(model_path, bearing=None):
     """The plug-in `studies.search.backends` looks for: a backend over a trained model."""
-    fam = None
-    if bearing is not None:
-        name = getattr(bearing, "name", str(bearing))
-        fam = {"7005C": "window", "6207": "crown"}.get(name)
+    cage = getattr(bearing, "cage", None)
+    fam = getattr(cage, "type", None)       # window or crown: the family of the bearing's cage
     return SurrogateSearchBackend(load_model(model_path, family=fam), bearing)

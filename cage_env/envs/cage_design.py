@@ -231,7 +231,7 @@ def _window_geo(bearing, design: WindowDesign):
     if key not in _GEO_CACHE:
         from ..geometry.window import window_geometry
         try:
-            val = window_geometry(bearing, design, check=False)
+            val = window_geometry(bearing, design, check=False, mass_properties=False)
         except InputError as exc:
             val = exc
         if len(_GEO_CACHE) >= _GEO_CACHE_MAX:

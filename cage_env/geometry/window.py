@@ -266,11 +266,13 @@ class WindowGeometry:
 
 
 # --------------------------------------------------------------------------- main entry
-def window_geometry(bearing, design, check: bool = True, segments: int = DEFAULT_SEGMENTS) -> WindowGeometry:
+def window_geometry(bearing, design, check: bool = True, segments: int = DEFAULT_SEGMENTS,
+                    mass_properties: bool = True) -> WindowGeometry:
     """Pockets, bars, feasibility and mass properties of the window cage of `bearing` for a
     `WindowDesign`. With check=True an infeasible layout raises InputError("layout", ...); with
     check=False it comes back with ``feasible=False`` and ``reason`` (mass properties included,
-    NaN only where the pockets cut through the side rims)."""
+    NaN only where the pockets cut through the side rims). mass_properties=False skips the CSG
+    solid (tens of ms) and leaves them NaN: what a feasibility check needs is closed-form."""
     cage = bearing.cage
     if cage.type != "window":
         raise InputError("layout", f"bearing {bearing.name} has a {cage.type} cage, not a window cage")
@@ -327,7 +329,7 @@ def window_geometry(bearing, design, check: bool = True, segments: int = DEFAULT
         side_rims=rims, min_bar=float(bars[k]), limiting_pair=pair, feasible=feasible, reason=reason,
         segments=int(segments),
     )
-    if rims.min() > 0.0 and zc > 0.0:
+    if mass_properties and rims.min() > 0.0 and zc > 0.0:
         vol, com, second, area = _solid_properties(layout, _key(Dp), _key(OD), _key(bore), _key(W),
                                                    _key(zc), int(segments))
         rho = cage.material.rho

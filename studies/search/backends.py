@@ -15,8 +15,8 @@ for input it cannot evaluate at all (the search stops, exit code 2).
 Backends: ``sim`` (the simulator), ``surrogate`` (a trained model) and
 ``assisted`` (surrogate search verified on the simulator). The surrogate
 package plugs in by providing ``surrogate.search_backend(model_path, bearing)``
-returning an object with the interface above; until it does, those two
-backends exit with code 2 and say what they need.
+returning an object with the interface above (model_path None: the shipped
+model of the bearing's family); the assisted loop is `studies.search.assisted`.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from typing import Protocol
 from cage_env.errors import InputError
 
 BACKENDS = ("sim", "surrogate", "assisted")
-NEEDS_MODEL = "surrogate backend needs a trained model: --model PATH"
+NEEDS_MODEL = "surrogate and assisted backends need a trained model: --model PATH (default: the shipped one)"
 
 
 class EvaluationFailed(Exception):
@@ -81,18 +81,17 @@ def make_backend(name: str, bearing, *, duration=0.3, settle=0.1, sim_seed=0, mo
         raise InputError("backend", f"unknown {name!r}; allowed {', '.join(BACKENDS)}")
     if name == "sim":
         return SimBackend(bearing, duration, settle, sim_seed, wall_limit_s)
-    if not model:
-        raise InputError("backend", NEEDS_MODEL)
     try:
         import surrogate
         plug = getattr(surrogate, "search_backend")
     except (ImportError, AttributeError):
         raise InputError("backend", f"{NEEDS_MODEL} (and a surrogate package that provides "
                                     f"surrogate.search_backend; this version has none)") from None
-    if name == "assisted":
-        raise InputError("backend", "assisted backend (surrogate search verified on the simulator) "
-                                    "is not available in this version; use --backend surrogate or sim")
-    return plug(model, bearing)
+    try:
+        # model None: the shipped model of the bearing's family; the assisted loop starts from it too
+        return plug(model, bearing)
+    except (FileNotFoundError, ValueError) as exc:
+        raise InputError("model", str(exc)) from None
 
 
 def finite_metrics(metrics: dict, keys) -> str:

@@ -64,6 +64,8 @@ def register(sub) -> None:
     s.add_argument("--population", type=int, default=20, help="NSGA-II population size")
     s.add_argument("--wall-limit", type=float, default=3600.0, help="wall-clock limit of one run (s); past it the trial fails")
     s.set_defaults(func=cmd_search)
+    from .benchmark import register as register_benchmark
+    register_benchmark(sub)
 
 
 def _fill_main(args) -> None:

@@ -112,7 +112,7 @@ class WindowSpace:
     def check(self, design: WindowDesign) -> Feasibility:
         from cage_env.geometry.window import window_geometry
         try:
-            g = window_geometry(self.bearing, design, check=False)
+            g = window_geometry(self.bearing, design, check=False, mass_properties=False)
         except InputError as exc:
             return Feasibility(False, str(exc), 1.0)
         if g.feasible:

@@ -356,6 +356,9 @@ def run_search(cfg: SearchConfig, n_trials: int, workers: int = 1, progress: boo
     n_trials = int(n_trials)
     if n_trials < 0:
         raise InputError("trials", f"expected a count >= 0, got {n_trials}")
+    if cfg.backend == "assisted":
+        from .assisted import run_assisted
+        return run_assisted(cfg, n_trials, workers=workers, progress=progress)
     shares = split(n_trials, workers) if n_trials > 0 else []
     bar = None
     if progress and n_trials > 0:

@@ -1,0 +1,237 @@
+"""Hypervolume against simulator calls: random, NSGA-II, TPE, GP and the assisted loop.
+
+    cage-env search-benchmark [--methods random,nsga2,tpe,gp,assisted] [--seeds 3] [--budget 200]
+        [--duration 0.1] [--fa 50 --fr 100 --rpm 3000] [--parallel 2] [--out DIR] [--json]
+
+Each (method, seed) is one study in its own journal file under DIR, run until it holds
+`budget` simulator calls (infeasible designs are not simulated and do not count; failed runs
+do). A rerun resumes every study where it stopped. The hypervolume after each call is that of
+the feasible simulated designs so far, on the normalised objectives of `objectives.py`
+against the reference point 1. "Calls to 95 %" is the first call at which a run reaches 95 %
+of the best hypervolume any run of any method found.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cage_env.errors import InputError
+
+METHODS = ("random", "nsga2", "tpe", "gp", "assisted")
+TARGET_FRACTION = 0.95
+
+
+def job_config(method: str, seed: int, out: Path, *, fa, fr, rpm, duration, settle, model=None,
+               layout_space="periodic", family="window", bearing="7005C", objectives=None):
+    from .objectives import DEFAULT_OBJECTIVES
+    from .study import SearchConfig
+    if method not in METHODS:
+        raise InputError("methods", f"unknown {method!r}; allowed {', '.join(METHODS)}")
+    return SearchConfig(family=family, bearing=bearing, fa=fa, fr=fr, rpm=rpm,
+                        objectives=list(objectives or DEFAULT_OBJECTIVES), layout_space=layout_space,
+                        sampler="tpe" if method == "assisted" else method, seed=int(seed),
+                        backend="assisted" if method == "assisted" else "sim", model=model,
+                        duration=duration, settle=settle, study_name=f"{method}-s{seed}",
+                        storage=str(out / f"{method}-s{seed}.journal"))
+
+
+def run_job(cfg_dict: dict, budget: int) -> dict:
+    """Run one study until it holds `budget` simulator calls; returns its history."""
+    from cage_env.workers import pin_threads
+    pin_threads()
+    from .assisted import sim_calls
+    from .study import SearchConfig, open_study, run_search
+    cfg = SearchConfig(**cfg_dict)
+    t0 = time.perf_counter()
+    stalls = 0
+    while True:
+        s = open_study(cfg)
+        done = sim_calls(s.study)
+        if done >= budget:
+            break
+        got = run_search(cfg, budget - done)
+        if got["ok"] + got["failed"] == 0:
+            stalls += 1            # a sampler that proposes only infeasible designs for long
+            if stalls > 50:
+                raise RuntimeError(f"{cfg.study_name}: no simulator call in 50 rounds")
+    s = open_study(cfg)
+    return {"study": cfg.study_name, "history": history(s.study, s.normaliser, budget),
+            "wall_s": time.perf_counter() - t0}
+
+
+def history(study, norm, budget: int) -> list[float]:
+    """Hypervolume after each of the first `budget` simulator calls, in trial order."""
+    from optuna.trial import TrialState
+    from .objectives import hypervolume
+    pts, out = [], []
+    ref = norm.reference_point
+    hv = 0.0
+    for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
+        if len(out) >= budget:
+            break
+        if t.state == TrialState.COMPLETE and t.user_attrs.get("feasible", True) and t.values:
+            pts.append(norm.normalise(t.values))
+            hv = hypervolume(np.array(pts), ref)
+            out.append(hv)
+        elif t.state == TrialState.FAIL and "interrupted" not in str(t.user_attrs.get("fail_reason", "")):
+            out.append(hv)
+    return out
+
+
+def calls_to(hist, target: float):
+    for i, h in enumerate(hist):
+        if h >= target:
+            return i + 1
+    return None
+
+
+def summarise(results: dict, budget: int) -> dict:
+    """results: method -> list of job results. Mean ± std of the final hypervolume, calls to 95 %."""
+    finals = [r["history"][-1] for runs in results.values() for r in runs if r["history"]]
+    best = max(finals) if finals else 0.0
+    target = TARGET_FRACTION * best
+    methods = {}
+    for m, runs in results.items():
+        fin = [r["history"][-1] if r["history"] else 0.0 for r in runs]
+        calls = [calls_to(r["history"], target) for r in runs]
+        reached = [c for c in calls if c is not None]
+        methods[m] = {
+            "final_hypervolume_mean": float(np.mean(fin)), "final_hypervolume_std": float(np.std(fin)),
+            "calls_to_95pct": calls, "calls_to_95pct_mean": float(np.mean(reached)) if reached else None,
+            "runs_reaching_95pct": len(reached), "runs": len(runs),
+            "wall_s_mean": float(np.mean([r["wall_s"] for r in runs])),
+            "histories": [r["history"] for r in runs],
+        }
+    goal = None
+    a, n = methods.get("assisted"), methods.get("nsga2")
+    if a and n and a["calls_to_95pct_mean"] and n["calls_to_95pct_mean"]:
+        goal = {"assisted_calls": a["calls_to_95pct_mean"], "nsga2_calls": n["calls_to_95pct_mean"],
+                "ratio": a["calls_to_95pct_mean"] / n["calls_to_95pct_mean"],
+                "met": a["calls_to_95pct_mean"] <= n["calls_to_95pct_mean"] / 5.0}
+    return {"budget": budget, "best_hypervolume": best, "target_hypervolume": target, "methods": methods,
+            "goal_assisted_vs_nsga2": goal}
+
+
+def markdown(summary: dict) -> str:
+    lines = ["| method | final hypervolume (mean ± std) | calls to 95 % of best (mean; runs reaching) | wall per run (s) |",
+             "|---|---|---|---|"]
+    for m, r in summary["methods"].items():
+        c = "—" if r["calls_to_95pct_mean"] is None else f"{r['calls_to_95pct_mean']:.0f}"
+        lines.append(f"| {m} | {r['final_hypervolume_mean']:.4f} ± {r['final_hypervolume_std']:.4f} | "
+                     f"{c} ({r['runs_reaching_95pct']}/{r['runs']}) | {r['wall_s_mean']:.0f} |")
+    g = summary.get("goal_assisted_vs_nsga2")
+    if g:
+        lines.append("")
+        lines.append(f"Assisted / NSGA-II calls to 95 %: {g['assisted_calls']:.0f} / {g['nsga2_calls']:.0f} = "
+                     f"{g['ratio']:.2f} (goal ≤ 0.20: {'met' if g['met'] else 'not met'}).")
+    return "\n".join(lines)
+
+
+def plot(summary: dict, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=90)
+    for m, r in summary["methods"].items():
+        H = [h for h in r["histories"] if h]
+        if not H:
+            continue
+        n = min(len(h) for h in H)
+        A = np.array([h[:n] for h in H])
+        x = np.arange(1, n + 1)
+        ax.plot(x, A.mean(axis=0), label=f"{m} ({len(H)} seeds)")
+        ax.fill_between(x, A.min(axis=0), A.max(axis=0), alpha=0.15)
+    ax.axhline(summary["target_hypervolume"], color="0.4", ls=":", lw=1, label="95 % of best")
+    ax.set_xlabel("simulator calls")
+    ax.set_ylabel("hypervolume (normalised objectives)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, duration: float = 0.1,
+                  settle=None, fa=50.0, fr=100.0, rpm=3000.0, parallel: int = 2, model=None,
+                  progress: bool = True) -> dict:
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    from dataclasses import asdict
+    from cage_env.simulate import warm_up
+    from cage_env.workers import single_threaded_children
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not 1 <= int(budget) <= 100000:
+        raise InputError("budget", f"expected 1 to 100000 simulator calls, got {budget}")
+    if not 1 <= int(seeds) <= 100:
+        raise InputError("seeds", f"expected 1 to 100 seeds, got {seeds}")
+    jobs = [(m, s) for s in range(int(seeds)) for m in methods]
+    cfgs = {(m, s): job_config(m, s, out, fa=fa, fr=fr, rpm=rpm, duration=duration, settle=settle, model=model)
+            for m, s in jobs}
+    for c in cfgs.values():
+        c.validate()
+    warm_up()
+    results = {m: [None] * int(seeds) for m in methods}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(jobs), desc="search benchmark", unit="run", file=sys.stderr)
+    with single_threaded_children():
+        with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=mp.get_context("spawn")) as ex:
+            futs = {ex.submit(run_job, asdict(cfgs[j]), int(budget)): j for j in jobs}
+            for f in cf.as_completed(futs):
+                m, s = futs[f]
+                results[m][s] = f.result()
+                if bar is not None:
+                    bar.update(1)
+    if bar is not None:
+        bar.close()
+    summary = summarise(results, int(budget))
+    summary.update(condition={"fa": fa, "fr": fr, "rpm": rpm}, duration_s=duration, settle_s=settle,
+                   seeds=int(seeds), layout_space="periodic", bearing="7005C")
+    (out / "benchmark.json").write_text(json.dumps(summary, indent=1))
+    (out / "benchmark.md").write_text(markdown(summary) + "\n")
+    plot(summary, out / "hypervolume_vs_calls.png")
+    summary["files"] = [str(out / n) for n in ("benchmark.json", "benchmark.md", "hypervolume_vs_calls.png")]
+    return summary
+
+
+def register(sub) -> None:
+    s = sub.add_parser("search-benchmark", help="hypervolume against simulator calls of the search methods")
+    s.add_argument("--methods", default=",".join(METHODS), help="comma-separated subset of " + ", ".join(METHODS))
+    s.add_argument("--seeds", type=int, default=3)
+    s.add_argument("--budget", type=int, default=200, help="simulator calls per run")
+    s.add_argument("--duration", type=float, default=0.1, help="simulated time per call (s)")
+    s.add_argument("--settle", type=float, default=None, help="default: the simulator's 40 %% of the duration")
+    s.add_argument("--fa", type=float, default=50.0)
+    s.add_argument("--fr", type=float, default=100.0)
+    s.add_argument("--rpm", type=float, default=3000.0)
+    s.add_argument("--model", default=None, help="prior surrogate of the assisted method (default: shipped)")
+    s.add_argument("--parallel", type=int, default=2, help="runs at once (processes)")
+    s.add_argument("--out", default="runs/search_benchmark")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_cmd)
+
+
+def _cmd(args) -> None:
+    from cage_env.cli import emit_json
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in methods:
+        if m not in METHODS:
+            raise InputError("methods", f"unknown {m!r}; allowed {', '.join(METHODS)}")
+    for name in ("duration", "fa", "fr", "rpm"):
+        v = getattr(args, name)
+        if not math.isfinite(v):
+            raise InputError(name, f"expected a finite number, got {v}")
+    summary = run_benchmark(args.out, methods, args.seeds, args.budget, args.duration, args.settle,
+                            args.fa, args.fr, args.rpm, args.parallel, args.model, progress=not args.json)
+    if args.json:
+        emit_json({k: v for k, v in summary.items()})
+    else:
+        print(markdown(summary))
+        print("wrote: " + ", ".join(summary["files"]))
