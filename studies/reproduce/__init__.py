@@ -1,0 +1,13 @@
+"""Reproduction studies of the two reference experiments (PHYSICS.md §1).
+
+- `window`: the 7005C window cage, layouts × the six load cases at 3000 r/min (`window.py`);
+- `crown`: the 6207 crown cage, one-at-a-time sweeps of R, H, L, Rz at Fr = 2000 N,
+  20 000 r/min (`crown.py`).
+
+Both run their cases in worker processes (the dataset runner's executor,
+`surrogate.dataset.runner.make_executor`, when it is importable) through `runner.py`,
+which saves each finished case as ``DIR/cases/<case_id>.json`` (+ ``.npz`` with the
+decimated series the figures need) and skips finished cases on a rerun. Tables (CSV and
+JSON) and PNG figures are then built from the saved cases. The command is
+``cage-env reproduce {window,crown} --out DIR`` (`cli.py`).
+"""
