@@ -1,0 +1,156 @@
+"""Training stable-baselines3 agents (PPO, SAC) on the cage-design environments.
+
+A trained policy is a folder::
+
+    DIR/policy.zip        the SB3 model (``PPO.load`` / ``SAC.load``)
+    DIR/config.json       what produced it: env id and kwargs, algorithm and hyper-parameters,
+                          timesteps, seed, vectorisation, versions, wall time
+    DIR/checkpoints/      intermediate models (SB3 CheckpointCallback)
+    DIR/tb/               TensorBoard logs (``tensorboard --logdir DIR/tb``)
+
+The environments run in ``refine`` mode (each step proposes a new design for the episode's
+condition; the reward is the improvement of the weighted normalised objectives). Training
+never sees the reference conditions: the environments' condition sampler excludes them.
+
+Vectorisation: ``vec="auto"`` takes ``DummyVecEnv`` (one process) on the surrogate backend,
+whose step (≈0.6 ms) is shorter than a process round trip, and ``SubprocVecEnv`` on the
+simulator, whose step takes seconds (`benchmarks/RESULTS.md` has the measurement).
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from cage_env.errors import InputError
+
+ALGOS = ("ppo", "sac")
+ENV_IDS = {"window": "cage_env/CageDesign-v0", "crown": "cage_env/CrownCage-v0"}
+FAMILY_OF = {v: k for k, v in ENV_IDS.items()}
+VEC_KINDS = ("auto", "dummy", "subproc")
+
+
+def env_id_of(name: str) -> str:
+    """An env id from an id or a family name (InputError naming the allowed ones)."""
+    if name in FAMILY_OF:
+        return name
+    if name in ENV_IDS:
+        return ENV_IDS[name]
+    raise InputError("env", f"unknown {name!r}; allowed {', '.join(ENV_IDS.values())} (or window, crown)")
+
+
+class EnvFactory:
+    """Picklable env constructor for SubprocVecEnv (imports the registrations in the child)."""
+
+    def __init__(self, env_id: str, kwargs: dict, seed: int, rank: int):
+        self.env_id, self.kwargs, self.seed, self.rank = env_id, dict(kwargs), int(seed), int(rank)
+
+    def __call__(self):
+        import gymnasium as gym
+        import cage_env.envs  # noqa: F401 - registers the ids
+        from stable_baselines3.common.monitor import Monitor
+        env = Monitor(gym.make(self.env_id, **self.kwargs))
+        env.reset(seed=self.seed + self.rank)
+        env.action_space.seed(self.seed + self.rank)
+        return env
+
+
+def env_kwargs(backend: str, model=None, duration: float = 0.3, settle=None, max_steps: int = 10) -> dict:
+    if backend not in ("surrogate", "sim"):
+        raise InputError("backend", f"unknown {backend!r}; allowed surrogate, sim")
+    kw = {"mode": "refine", "max_steps": int(max_steps), "backend": backend}
+    if backend == "surrogate":
+        kw["model_path"] = model
+    else:
+        if model is not None:
+            raise InputError("model", "--model is for --backend surrogate")
+        kw.update(duration=float(duration), settle=settle)
+    return kw
+
+
+def make_vec(env_id: str, kwargs: dict, n_envs: int, seed: int, vec: str):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    if vec not in VEC_KINDS:
+        raise InputError("vec", f"unknown {vec!r}; allowed {', '.join(VEC_KINDS)}")
+    if vec == "auto":
+        vec = "subproc" if kwargs.get("backend") == "sim" and n_envs > 1 else "dummy"
+    fns = [EnvFactory(env_id, kwargs, seed, i) for i in range(int(n_envs))]
+    if vec == "subproc":
+        from cage_env.simulate import warm_up
+        from cage_env.workers import single_threaded_children
+        warm_up()
+        with single_threaded_children():
+            return SubprocVecEnv(fns, start_method="spawn"), vec
+    return DummyVecEnv(fns), vec
+
+
+def hyperparameters(algo: str, timesteps: int, n_envs: int) -> dict:
+    """SB3 defaults, shortened where a tiny run would otherwise not finish one update."""
+    if algo == "ppo":
+        n_steps = max(16, min(512, int(timesteps) // max(1, n_envs)))
+        return {"n_steps": n_steps, "batch_size": min(64, n_steps * n_envs), "n_epochs": 10,
+                "learning_rate": 3e-4, "gamma": 0.95, "ent_coef": 0.0}
+    if algo == "sac":
+        return {"learning_starts": min(1000, max(10, int(timesteps) // 4)), "buffer_size": 100_000,
+                "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.95, "train_freq": 1, "gradient_steps": 1}
+    raise InputError("algo", f"unknown {algo!r}; allowed {', '.join(ALGOS)}")
+
+
+def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate", model=None, seed: int = 0,
+          n_envs: int = 1, vec: str = "auto", duration: float = 0.3, settle=None, max_steps: int = 10,
+          checkpoints: int = 5, progress: bool = False) -> dict:
+    """Train one agent; returns its config (also written to DIR/config.json)."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from cage_env import __version__
+    from cage_env.simulate import PHYSICS_VERSION
+    env_id = env_id_of(env)
+    if algo not in ALGOS:
+        raise InputError("algo", f"unknown {algo!r}; allowed {', '.join(ALGOS)}")
+    if isinstance(timesteps, bool) or not 1 <= int(timesteps) <= 100_000_000:
+        raise InputError("timesteps", f"expected 1 to 1e8 environment steps, got {timesteps}")
+    if not 1 <= int(n_envs) <= 64:
+        raise InputError("n_envs", f"expected 1 to 64 environments, got {n_envs}")
+    kwargs = env_kwargs(backend, model, duration, settle, max_steps)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)          # small networks: one thread is fastest and reproducible
+    venv, vec_used = make_vec(env_id, kwargs, n_envs, seed, vec)
+    hp = hyperparameters(algo, timesteps, int(n_envs))
+    cls = PPO if algo == "ppo" else SAC
+    agent = cls("MlpPolicy", venv, seed=int(seed), verbose=0, tensorboard_log=str(out / "tb"), device="cpu", **hp)
+    every = max(1, int(timesteps) // max(1, int(checkpoints)) // int(n_envs))
+    cb = CheckpointCallback(save_freq=every, save_path=str(out / "checkpoints"), name_prefix=algo)
+    t0 = time.perf_counter()
+    try:
+        agent.learn(total_timesteps=int(timesteps), callback=cb, progress_bar=progress, tb_log_name=algo)
+    finally:
+        venv.close()
+    wall = time.perf_counter() - t0
+    agent.save(out / "policy.zip")
+    cfg = {"env_id": env_id, "family": FAMILY_OF[env_id], "algo": algo, "timesteps": int(timesteps),
+           "seed": int(seed), "n_envs": int(n_envs), "vec": vec_used, "env_kwargs": kwargs,
+           "hyperparameters": hp, "wall_s": wall, "steps_per_s": int(timesteps) / wall if wall > 0 else None,
+           "cage_env": __version__, "physics_version": PHYSICS_VERSION,
+           "stable_baselines3": _version("stable_baselines3"), "torch": torch.__version__,
+           "model_path": None if model is None else str(model)}
+    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    return cfg
+
+
+def _version(mod: str) -> str:
+    import importlib
+    return getattr(importlib.import_module(mod), "__version__", "?")
+
+
+def load_policy(path):
+    """(SB3 model, config) of a trained policy folder (InputError when it is not one)."""
+    p = Path(path)
+    if not (p / "policy.zip").is_file() or not (p / "config.json").is_file():
+        raise InputError("policy", f"{p} is not a trained policy folder (policy.zip and config.json); "
+                                   f"train one with: cage-env rl train --env window --algo ppo --out {p}")
+    cfg = json.loads((p / "config.json").read_text())
+    from stable_baselines3 import PPO, SAC
+    cls = {"ppo": PPO, "sac": SAC}[cfg["algo"]]
+    return cls.load(p / "policy.zip", device="cpu"), cfg

@@ -1,0 +1,268 @@
+"""RL policies against random and Optuna search at equal simulator budgets, on held-out conditions.
+
+For each seed, PPO and SAC are trained on the surrogate backend (``--timesteps`` environment
+steps; their wall time is reported apart: it costs no simulator call). Then, on every reference
+condition of the family (PHYSICS.md §10, never seen in training), each method gets ``--budget``
+simulator evaluations:
+
+- ``random``, ``tpe``, ``nsga2``: an Optuna study over the same design space as the
+  environment (window: one shape per pocket and both clearances, the search's ``free`` layout
+  space; crown: R, H, L, Rz, Cp) with the four objectives;
+- ``ppo``, ``sac``: the trained policy in ``refine`` mode from the initial design, first
+  episode deterministic, later episodes sampled (`studies.rl.evaluate.policy_trace`).
+
+Scores per (method, condition, seed): best scalar objective, hypervolume, and evaluations to
+reach 95 % of the best hypervolume any method found on that condition. Reported: mean ± std
+over seeds of the per-seed mean over conditions. Everything is kept under DIR (policies,
+study journals, traces) and a rerun resumes.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cage_env.errors import InputError
+
+SEARCHES = ("random", "tpe", "nsga2")
+POLICIES = ("ppo", "sac")
+METHODS = SEARCHES + POLICIES
+TARGET_FRACTION = 0.95
+
+
+def _policy_dir(out: Path, algo: str, seed: int) -> Path:
+    return out / "policies" / f"{algo}-s{seed}"
+
+
+def train_job(family, algo, seed, timesteps, out, model):
+    from cage_env.workers import pin_threads
+    pin_threads()
+    from .agents import train
+    d = _policy_dir(Path(out), algo, seed)
+    if (d / "config.json").is_file():
+        cfg = json.loads((d / "config.json").read_text())
+        if cfg.get("timesteps") == int(timesteps):
+            return cfg
+    return train(family, algo, int(timesteps), d, backend="surrogate", model=model, seed=int(seed))
+
+
+def trace_job(family, method, ci, cond, seed, budget, duration, settle, out):
+    """The trace of one (method, condition, seed), cached in DIR/traces."""
+    from cage_env.workers import pin_threads
+    pin_threads()
+    out = Path(out)
+    f = out / "traces" / f"{method}-c{ci}-s{seed}.json"
+    if f.is_file():
+        d = json.loads(f.read_text())
+        if d.get("budget") == budget and d.get("duration") == duration:
+            return d
+    t0 = time.perf_counter()
+    if method in SEARCHES:
+        trace = search_trace(family, method, ci, cond, seed, budget, duration, settle, out)
+    else:
+        from .agents import load_policy
+        from .evaluate import policy_trace
+        policy, cfg = load_policy(_policy_dir(out, method, seed))
+        trace = policy_trace(policy, cfg, cond, budget, backend="sim", duration=duration, settle=settle, seed=seed)
+    d = {"method": method, "condition": cond, "seed": seed, "budget": budget, "duration": duration,
+         "trace": trace, "wall_s": time.perf_counter() - t0}
+    f.parent.mkdir(parents=True, exist_ok=True)
+    tmp = f.with_suffix(".tmp")
+    tmp.write_text(json.dumps(d))
+    tmp.replace(f)
+    return d
+
+
+def search_trace(family, sampler, ci, cond, seed, budget, duration, settle, out: Path) -> list[dict]:
+    from optuna.trial import TrialState
+    from studies.search.assisted import sim_calls
+    from studies.search.study import SearchConfig, open_study, run_search
+    cfg = SearchConfig(family=family, bearing="7005C" if family == "window" else "6207", fa=cond["fa"],
+                       fr=cond["fr"], rpm=cond["rpm"], layout_space="free" if family == "window" else None,
+                       sampler=sampler, seed=int(seed), backend="sim", duration=duration, settle=settle,
+                       study_name=f"{sampler}-c{ci}-s{seed}",
+                       storage=str(out / "studies" / f"{sampler}-c{ci}-s{seed}.journal"))
+    for _ in range(100):
+        s = open_study(cfg)
+        n = sim_calls(s.study)
+        if n >= budget:
+            break
+        run_search(cfg, budget - n)
+    trace = []
+    for t in sorted(open_study(cfg).study.get_trials(deepcopy=False), key=lambda t: t.number):
+        feasible_done = t.state == TrialState.COMPLETE and t.user_attrs.get("feasible", True)
+        failed = t.state == TrialState.FAIL and "interrupted" not in str(t.user_attrs.get("fail_reason", ""))
+        if feasible_done or failed:
+            d = t.user_attrs.get("design", {})
+            trace.append({"design": d, "metrics": t.user_attrs.get("metrics", {}) if feasible_done else {},
+                          "status": "ok" if feasible_done else "failed"})
+    return trace[:budget]
+
+
+def summarise(family: str, traces: dict, conditions: list, seeds: int, budget: int) -> dict:
+    """traces[(method, ci, seed)] -> job dict. Per-condition best hypervolume, then per method."""
+    from .evaluate import Scorer
+    sc = Scorer(family)
+    hist = {k: sc.histories(v["trace"]) for k, v in traces.items()}
+    best_hv = {ci: max([hist[k]["hypervolume"][-1] for k in hist if k[1] == ci and hist[k]["hypervolume"]] or [0.0])
+               for ci in range(len(conditions))}
+    methods = {}
+    for m in sorted({k[0] for k in traces}, key=lambda x: METHODS.index(x) if x in METHODS else 99):
+        per_seed_best, per_seed_hv, per_seed_calls, per_cond = [], [], [], []
+        for s in range(seeds):
+            keys = [(m, ci, s) for ci in range(len(conditions)) if (m, ci, s) in hist]
+            if not keys:
+                continue
+            bs = [hist[k]["best_scalar"][-1] if hist[k]["best_scalar"] else math.inf for k in keys]
+            hv = [hist[k]["hypervolume"][-1] if hist[k]["hypervolume"] else 0.0 for k in keys]
+            calls = []
+            for k in keys:
+                target = TARGET_FRACTION * best_hv[k[1]]
+                c = next((i + 1 for i, h in enumerate(hist[k]["hypervolume"]) if h >= target and target > 0), None)
+                calls.append(c if c is not None else budget + 1)      # not reached: counted as budget + 1
+            per_seed_best.append(float(np.mean(bs)))
+            per_seed_hv.append(float(np.mean(hv)))
+            per_seed_calls.append(float(np.mean(calls)))
+        for ci in range(len(conditions)):
+            keys = [(m, ci, s) for s in range(seeds) if (m, ci, s) in hist]
+            if keys:
+                per_cond.append({"condition": conditions[ci],
+                                 "best_scalar_mean": float(np.mean([hist[k]["best_scalar"][-1] for k in keys])),
+                                 "hypervolume_mean": float(np.mean([hist[k]["hypervolume"][-1] for k in keys]))})
+        methods[m] = {"best_scalar_mean": _m(per_seed_best), "best_scalar_std": _s(per_seed_best),
+                      "hypervolume_mean": _m(per_seed_hv), "hypervolume_std": _s(per_seed_hv),
+                      "evals_to_95pct_mean": _m(per_seed_calls), "evals_to_95pct_std": _s(per_seed_calls),
+                      "seeds": len(per_seed_best), "per_condition": per_cond,
+                      "wall_s_mean": _m([traces[k]["wall_s"] for k in traces if k[0] == m])}
+    return {"methods": methods, "best_hypervolume_per_condition": [best_hv[i] for i in range(len(conditions))]}
+
+
+def _m(x):
+    return float(np.mean(x)) if len(x) else None
+
+
+def _s(x):
+    return float(np.std(x)) if len(x) else None
+
+
+def markdown(result: dict) -> str:
+    b = result["budget"]
+    lines = [f"Budget {b} simulator evaluations per condition, {len(result['conditions'])} held-out conditions, "
+             f"{result['seeds']} seed(s), {result['duration_s']} s simulated per evaluation.", "",
+             "| method | best scalar objective (lower better) | hypervolume | evaluations to 95 % of best HV "
+             f"(not reached = {b + 1}) |", "|---|---|---|---|"]
+    for m, r in result["methods"].items():
+        lines.append(f"| {m} | {r['best_scalar_mean']:.4f} ± {r['best_scalar_std']:.4f} | "
+                     f"{r['hypervolume_mean']:.4f} ± {r['hypervolume_std']:.4f} | "
+                     f"{r['evals_to_95pct_mean']:.1f} ± {r['evals_to_95pct_std']:.1f} |")
+    tr = result.get("training", {})
+    if tr:
+        lines += ["", "Training on the surrogate (no simulator calls):", "",
+                  "| policy | timesteps | wall per seed (s) |", "|---|---|---|"]
+        for a, t in tr.items():
+            lines.append(f"| {a} | {t['timesteps']} | {t['wall_s_mean']:.0f} |")
+    return "\n".join(lines)
+
+
+def plot(result: dict, traces: dict, family: str, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .evaluate import Scorer
+    sc = Scorer(family)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=90)
+    for m in result["methods"]:
+        H = [sc.histories(v["trace"]) for k, v in traces.items() if k[0] == m]
+        for ax, key in zip(axes, ("best_scalar", "hypervolume")):
+            rows = [h[key] for h in H if h[key]]
+            if not rows:
+                continue
+            n = min(len(r) for r in rows)
+            A = np.array([r[:n] for r in rows], float)
+            A[~np.isfinite(A)] = np.nan
+            ax.plot(np.arange(1, n + 1), np.nanmean(A, axis=0), label=m)
+    axes[0].set_ylabel("best scalar objective so far (mean over conditions, seeds)")
+    axes[1].set_ylabel("hypervolume so far")
+    for ax in axes:
+        ax.set_xlabel("simulator evaluations")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int = 100_000, duration: float = 0.1,
+                  settle=None, methods=METHODS, parallel: int = 2, model=None, conditions=None,
+                  progress: bool = True) -> dict:
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    from cage_env.simulate import warm_up
+    from cage_env.workers import single_threaded_children
+    from .evaluate import reference_conditions
+    if family not in ("window", "crown"):
+        raise InputError("family", f"unknown {family!r}; allowed window, crown")
+    for name, v, lo, hi in (("budget", budget, 1, 100_000), ("seeds", seeds, 1, 100), ("timesteps", timesteps, 1, 10**8)):
+        if isinstance(v, bool) or not lo <= int(v) <= hi:
+            raise InputError(name, f"expected an integer in [{lo}, {hi}], got {v}")
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise InputError("methods", f"unknown {bad[0]!r}; allowed {', '.join(METHODS)}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"expected a positive time (s), got {duration}")
+    if settle is None:
+        settle = round(duration / 3.0, 9)      # the environments' default: a third of the run
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    conds = reference_conditions(family)
+    idx = list(range(len(conds))) if conditions is None else list(conditions)
+    for i in idx:
+        if not 0 <= i < len(conds):
+            raise InputError("conditions", f"index {i} outside 0..{len(conds) - 1}")
+    warm_up()
+    ctx = mp.get_context("spawn")
+    algos = [m for m in methods if m in POLICIES]
+    training = {}
+    t_jobs = [(a, s) for s in range(seeds) for a in algos]
+    jobs = [(m, ci, s) for s in range(seeds) for ci in idx for m in methods]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(t_jobs) + len(jobs), desc=f"rl benchmark {family}", unit="job", file=sys.stderr)
+    traces = {}
+    with single_threaded_children():
+        with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=ctx) as ex:
+            tf = {ex.submit(train_job, family, a, s, timesteps, str(out), model): (a, s) for a, s in t_jobs}
+            for f in cf.as_completed(tf):
+                a, s = tf[f]
+                training.setdefault(a, []).append(f.result())
+                if bar is not None:
+                    bar.update(1)
+            jf = {ex.submit(trace_job, family, m, ci, conds[ci], s, int(budget), float(duration), settle, str(out)):
+                  (m, ci, s) for m, ci, s in jobs}
+            for f in cf.as_completed(jf):
+                traces[jf[f]] = f.result()
+                if bar is not None:
+                    bar.update(1)
+    if bar is not None:
+        bar.close()
+    # summarise over the selected conditions only, indexed 0..len(idx)-1
+    remap = {ci: j for j, ci in enumerate(idx)}
+    tr = {(m, remap[ci], s): v for (m, ci, s), v in traces.items()}
+    summary = summarise(family, tr, [conds[i] for i in idx], int(seeds), int(budget))
+    result = {"family": family, "budget": int(budget), "seeds": int(seeds), "duration_s": duration,
+              "settle_s": settle, "conditions": [conds[i] for i in idx], "methods": summary["methods"],
+              "best_hypervolume_per_condition": summary["best_hypervolume_per_condition"],
+              "training": {a: {"timesteps": int(timesteps), "backend": "surrogate",
+                               "wall_s_mean": float(np.mean([c["wall_s"] for c in cs])),
+                               "steps_per_s_mean": float(np.mean([c["steps_per_s"] or 0 for c in cs]))}
+                           for a, cs in training.items()}}
+    (out / "benchmark.json").write_text(json.dumps(result, indent=1))
+    (out / "benchmark.md").write_text(markdown(result) + "\n")
+    plot(result, tr, family, out / "benchmark.png")
+    result["files"] = [str(out / n) for n in ("benchmark.json", "benchmark.md", "benchmark.png")]
+    return result

@@ -1,0 +1,162 @@
+"""Running a policy (or a search) for a budget of evaluations, and scoring what it found.
+
+A *trace* is the ordered list of the designs a method had evaluated, each ``{"design": {...},
+"metrics": {...}}``: one entry per simulator call (a design the simulator has already run for
+this condition is a cache hit and costs nothing; an infeasible design is not simulated). The
+scores of a trace:
+
+- best scalar objective: the environments' weighted normalised objectives (whirl / clearance,
+  stress / allowable, dB / 100, wear / reference; weights 0.25; lower is better);
+- hypervolume: of the feasible evaluated designs, on the search's normalised objectives
+  (`studies.search.objectives`), reference point 1;
+- the same two after each evaluation (their histories).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cage_env.errors import InputError
+
+WEIGHTS = (0.25, 0.25, 0.25, 0.25)
+
+
+def reference_conditions(family: str) -> list[dict]:
+    """PHYSICS.md §10's held-out conditions; the crown point gives no Fa and is run at Fa = 0."""
+    from cage_env.envs import REFERENCE_CONDITIONS
+    return [{"fa": 0.0 if c["fa"] is None else float(c["fa"]), "fr": float(c["fr"]), "rpm": float(c["rpm"])}
+            for c in REFERENCE_CONDITIONS[family]]
+
+
+class Scorer:
+    """Scalar objective and hypervolume of traces of one family."""
+
+    def __init__(self, family: str):
+        from cage_env.catalogue import load_bearing
+        from cage_env.envs.common import wear_reference_mm3_per_h
+        from studies.search.objectives import DEFAULT_OBJECTIVES, Normaliser
+        self.family = family
+        self.bearing = load_bearing("7005C" if family == "window" else "6207")
+        self.norm = Normaliser(DEFAULT_OBJECTIVES, self.bearing)
+        self.allowable = self.bearing.cage.material.allowable_stress * 1e-6
+        self.wear_ref = wear_reference_mm3_per_h(self.bearing)
+
+    def clearance(self, design: dict) -> float:
+        return float(design["guide_clearance_mm"] if self.family == "window" else design["pocket_clearance_mm"])
+
+    def scalar(self, rec: dict) -> float:
+        from cage_env.envs.common import normalised_objectives
+        m = rec["metrics"]
+        if any(k not in m or m[k] is None or not math.isfinite(m[k]) for k in self.norm.keys):
+            return math.inf
+        obj = normalised_objectives(m, self.clearance(rec["design"]), self.allowable, self.wear_ref)
+        return float(np.dot(WEIGHTS, obj))
+
+    def point(self, rec: dict):
+        m = rec["metrics"]
+        if any(k not in m or m[k] is None or not math.isfinite(m[k]) for k in self.norm.keys):
+            return None
+        return self.norm.normalise(self.norm.values(m))
+
+    def histories(self, trace: list[dict]) -> dict:
+        from studies.search.objectives import hypervolume
+        best, pts, hb, hh = math.inf, [], [], []
+        hv = 0.0
+        for rec in trace:
+            best = min(best, self.scalar(rec))
+            p = self.point(rec)
+            if p is not None:
+                pts.append(p)
+                hv = hypervolume(np.array(pts), self.norm.reference_point)
+            hb.append(best)
+            hh.append(hv)
+        return {"best_scalar": hb, "hypervolume": hh}
+
+
+def policy_trace(policy, cfg: dict, condition: dict, budget: int, *, backend: str = "sim", duration: float = 0.1,
+                 settle=None, model=None, seed: int = 0, max_episodes: int | None = None) -> list[dict]:
+    """Run `policy` on `condition` until `budget` evaluations: the first episode deterministic,
+    the later ones sampled from the policy (a deterministic policy would repeat itself)."""
+    import gymnasium as gym
+    import cage_env.envs  # noqa: F401
+    kw = {"mode": "refine", "max_steps": int(cfg["env_kwargs"].get("max_steps", 10)), "backend": backend}
+    if backend == "sim":
+        kw.update(duration=float(duration), settle=settle, cache_size=100_000)
+    elif backend == "surrogate":
+        kw["model_path"] = model
+    else:
+        raise InputError("backend", f"unknown {backend!r}; allowed sim, surrogate")
+    env = gym.make(cfg["env_id"], **kw)
+    u = env.unwrapped
+    trace: list[dict] = []
+    seen: set = set()
+
+    def record(info):
+        if info.get("status") == "infeasible":
+            return
+        key = repr(sorted(info["design"].items()))
+        if backend == "sim" and key in seen:      # the simulator backend's cache answered
+            return
+        seen.add(key)
+        trace.append({"design": dict(info["design"]), "metrics": dict(info.get("metrics", {})),
+                      "status": info.get("status")})
+
+    episodes = 0
+    limit = max_episodes or 20 * int(budget) + 10
+    while len(trace) < budget and episodes < limit:
+        obs, info = env.reset(seed=int(seed) * 100_003 + episodes, options=condition)
+        record(info)
+        for _ in range(u.max_steps):
+            if len(trace) >= budget:
+                break
+            action, _ = policy.predict(obs, deterministic=(episodes == 0))
+            obs, _, term, trunc, info = env.step(action)
+            record(info)
+            if term or trunc:
+                break
+        episodes += 1
+    env.close()
+    return trace[:budget]
+
+
+def evaluate_policy(path, episodes: int = 1, backend: str = "sim", duration: float = 0.1, settle=None,
+                    model=None, conditions=None) -> dict:
+    """Scalar and per-objective results of a trained policy on the reference conditions: each
+    episode is `max_steps` proposals from the initial design; reported per condition are the
+    initial design's scalar objective, the best found and the per-objective values of the best."""
+    from .agents import load_policy
+    if not 1 <= int(episodes) <= 1000:
+        raise InputError("episodes", f"expected 1 to 1000 episodes, got {episodes}")
+    policy, cfg = load_policy(path)
+    fam = cfg["family"]
+    scorer = Scorer(fam)
+    conds = reference_conditions(fam) if conditions is None else conditions
+    steps = int(cfg["env_kwargs"].get("max_steps", 10))
+    out = []
+    for c in conds:
+        budget = int(episodes) * (steps + 1)
+        tr = policy_trace(policy, cfg, c, budget, backend=backend, duration=duration, settle=settle, model=model,
+                          max_episodes=int(episodes))
+        scal = [scorer.scalar(r) for r in tr]
+        i = int(np.argmin(scal)) if scal else None
+        best = tr[i] if i is not None else None
+        from cage_env.envs.common import normalised_objectives, OBJECTIVE_NAMES
+        per = None
+        if best is not None and math.isfinite(scal[i]):
+            v = normalised_objectives(best["metrics"], scorer.clearance(best["design"]), scorer.allowable,
+                                      scorer.wear_ref)
+            per = dict(zip(OBJECTIVE_NAMES, v.tolist()))
+        out.append({"condition": c, "evaluations": len(tr),
+                    "initial_scalar": scal[0] if scal else None,
+                    "best_scalar": scal[i] if i is not None else None,
+                    "best_objectives": per, "best_design": None if best is None else best["design"],
+                    "best_metrics": None if best is None else best["metrics"],
+                    "hypervolume": scorer.histories(tr)["hypervolume"][-1] if tr else 0.0})
+    finite = [r["best_scalar"] for r in out if r["best_scalar"] is not None and math.isfinite(r["best_scalar"])]
+    init = [r["initial_scalar"] for r in out if r["initial_scalar"] is not None and math.isfinite(r["initial_scalar"])]
+    return {"policy": str(path), "env_id": cfg["env_id"], "algo": cfg["algo"], "backend": backend,
+            "duration_s": duration if backend == "sim" else None, "episodes": int(episodes),
+            "conditions": out,
+            "mean_best_scalar": float(np.mean(finite)) if finite else None,
+            "mean_initial_scalar": float(np.mean(init)) if init else None}

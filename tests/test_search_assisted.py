@@ -1,0 +1,92 @@
+"""The assisted search loop and the hypervolume-against-calls benchmark (studies/search).
+
+Cheap: 0.01-0.02 s simulated runs, a handful of simulator calls.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cage_env.errors import InputError
+from studies.search.assisted import select_batch, sim_calls
+from studies.search.benchmark import calls_to, run_benchmark, summarise
+from studies.search.objectives import hypervolume
+from studies.search.study import SearchConfig, open_study, run_search
+
+
+def cfg(tmp_path, **kw):
+    base = dict(family="window", bearing="7005C", fa=50.0, fr=100.0, rpm=3000.0, layout_space="periodic",
+                backend="assisted", seed=3, duration=0.02, settle=0.01, study_name="a",
+                storage=str(tmp_path / "a.journal"))
+    base.update(kw)
+    return SearchConfig(**base)
+
+
+def test_select_batch_takes_the_largest_hypervolume_gain_first():
+    ref = [1.0, 1.0]
+    lcb = np.array([[0.9, 0.9], [0.1, 0.1], [0.5, 0.2], [0.95, 0.05]])
+    picks = select_batch(lcb, np.zeros((0, 2)), 2, ref)
+    assert picks[0] == 1                   # dominates every other candidate: the largest volume
+    # the second pick is the one adding most to the first: exact volumes by hand
+    gains = {i: hypervolume(lcb[[1, i]], ref) - hypervolume(lcb[[1]], ref) for i in (0, 2, 3)}
+    assert picks[1] == max(gains, key=gains.get)
+    assert len(set(picks)) == len(picks)
+
+
+def test_select_batch_never_returns_duplicates_when_nothing_improves():
+    ref = [1.0, 1.0]
+    front = np.array([[0.0, 0.0]])         # dominates everything: no candidate improves the volume
+    lcb = np.array([[0.5, 0.5], [0.6, 0.6], [0.9, 0.1]])
+    picks = select_batch(lcb, front, 3, ref)
+    assert sorted(picks) == [0, 1, 2]
+
+
+def test_assisted_loop_spends_exactly_its_budget_on_distinct_designs_and_resumes(tmp_path):
+    c = cfg(tmp_path)
+    got = run_search(c, 5)
+    assert got["ok"] + got["failed"] == 5
+    s = open_study(c)
+    assert sim_calls(s.study) == 5
+    trials = s.study.get_trials(deepcopy=False)
+    assert all("assisted_round" in t.user_attrs and "predicted" in t.user_attrs for t in trials)
+    designs = {json.dumps(t.user_attrs["design"], sort_keys=True) for t in trials}
+    assert len(designs) == len(trials)
+    run_search(c, 3)                       # a rerun resumes: reads the five back and adds three
+    s = open_study(c)
+    assert sim_calls(s.study) == 8
+    designs = {json.dumps(t.user_attrs["design"], sort_keys=True) for t in s.study.get_trials(deepcopy=False)}
+    assert len(designs) == 8
+
+
+def test_assisted_without_a_model_says_so(tmp_path):
+    c = cfg(tmp_path, model=str(tmp_path / "nothing"))
+    with pytest.raises(InputError) as e:
+        run_search(c, 1)
+    assert e.value.field == "model"
+
+
+def test_benchmark_histories_count_simulator_calls(tmp_path):
+    r = run_benchmark(tmp_path / "b", methods=("random", "assisted"), seeds=1, budget=3, duration=0.01,
+                      settle=0.005, parallel=2, progress=False)
+    for m in ("random", "assisted"):
+        h = r["methods"][m]["histories"][0]
+        assert len(h) == 3
+        assert all(b >= a for a, b in zip(h, h[1:]))          # a hypervolume never falls
+    assert r["best_hypervolume"] == pytest.approx(max(r["methods"][m]["histories"][0][-1]
+                                                      for m in ("random", "assisted")))
+    assert (tmp_path / "b" / "hypervolume_vs_calls.png").stat().st_size > 0
+    assert json.loads((tmp_path / "b" / "benchmark.json").read_text())["budget"] == 3
+
+
+def test_calls_to_target_and_goal_bookkeeping():
+    assert calls_to([0.1, 0.5, 0.9], 0.5) == 2
+    assert calls_to([0.1], 0.5) is None
+    res = {"nsga2": [{"history": [0.1, 0.5, 1.0, 1.0, 1.0], "wall_s": 1.0}],
+           "assisted": [{"history": [0.96, 1.0, 1.0, 1.0, 1.0], "wall_s": 1.0}]}
+    s = summarise(res, 5)
+    assert s["target_hypervolume"] == pytest.approx(0.95)
+    assert s["methods"]["assisted"]["calls_to_95pct"] == [1]
+    assert s["methods"]["nsga2"]["calls_to_95pct"] == [3]
+    assert s["goal_assisted_vs_nsga2"]["met"] is False        # 1 > 3/5
