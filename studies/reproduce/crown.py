@@ -190,8 +190,9 @@ def _orbits(out, path, ok):
                 continue
             t, xy = s["t"], s["cage_xy_mm"]
             ev = t >= float(s["settle"])
-            ax.plot(xy[~ev, 0], xy[~ev, 1], color="0.8", lw=0.3)
-            ax.plot(xy[ev, 0], xy[ev, 1], lw=0.4)
+            a, b = fg.thin(xy[~ev], 400), fg.thin(xy[ev], 1200)
+            ax.plot(a[:, 0], a[:, 1], color="0.8", lw=0.3)
+            ax.plot(b[:, 0], b[:, 1], lw=0.4)
             ax.set_aspect("equal")
             ax.set_title(f"{p} = {v:g}: r = {fg.finite(r['whirl_radius_mm']):.3f}", fontsize=7)
             ax.tick_params(labelsize=6)

@@ -29,6 +29,13 @@ def save(fig, path: Path, dpi: int = DPI) -> Path:
     return path
 
 
+def thin(a, n_max: int):
+    """Every k-th row of `a` so that at most about `n_max` remain (for light line plots)."""
+    a = np.asarray(a)
+    k = max(1, int(math.ceil(len(a) / max(n_max, 1))))
+    return a[::k]
+
+
 def finite(x) -> float:
     try:
         x = float(x)

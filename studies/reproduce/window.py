@@ -158,8 +158,9 @@ def _orbits(fdir, idx, lays, loads, series):
                 continue
             t, xy = s["t"], s["cage_xy_mm"]
             ev = t >= float(s["settle"])
-            ax.plot(xy[~ev, 0], xy[~ev, 1], color="0.75", lw=0.4)
-            ax.plot(xy[ev, 0], xy[ev, 1], color=fg.LAYOUT_COLORS.get(lay), lw=0.6)
+            a, b = fg.thin(xy[~ev], 400), fg.thin(xy[ev], 1200)
+            ax.plot(a[:, 0], a[:, 1], color="0.75", lw=0.4)
+            ax.plot(b[:, 0], b[:, 1], color=fg.LAYOUT_COLORS.get(lay), lw=0.6)
             c = 0.5 * float(s["guide_clearance_mm"])
             th = np.linspace(0, 2 * math.pi, 120)
             ax.plot(c * np.cos(th), c * np.sin(th), "k--", lw=0.5)
@@ -208,8 +209,14 @@ def _summary(fdir, idx, lays, loads):
         vals, dots = _values(idx, lays, loads, k)
         fg.grouped_bars(ax, loads, lays, vals, dots=dots, colors=fg.LAYOUT_COLORS)
         ax.set_ylabel(lab, fontsize=8)
-        if k == "accel_level_dB":
-            ax.axhline(0, color="k", lw=0.5)
+        v = [fg.finite(r.get(k)) for rs in idx.values() for r in rs]
+        v = [x for x in v if not math.isnan(x)]
+        if v and k in ("accel_level_dB", "wear_rate_mm3_per_h"):
+            # values in a narrow band far from zero: zoom the axis onto them (the bars are cut)
+            lo, hi = min(v), max(v)
+            pad = max(0.15 * (hi - lo), 0.01 * abs(hi) + 1e-12)
+            ax.set_ylim(lo - pad, hi + pad)
+            ax.text(0.01, 0.97, "axis zoomed, bars cut", transform=ax.transAxes, fontsize=6, va="top")
     axes[0, 0].legend(fontsize=7, ncol=2)
     for ax in axes[-1]:
         ax.set_xlabel("load case Fa/Fr (N)", fontsize=8)
