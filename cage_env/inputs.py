@@ -88,6 +88,8 @@ class CrownDesign:
             k, v = (s.strip() for s in part.split("=", 1))
             if k not in CROWN_RANGES:
                 raise InputError("crown", f"unknown parameter {k!r}; allowed R, H, L, Rz")
+            if k in vals:
+                raise InputError("crown", f"{k} given twice; give each of R, H, L, Rz once (mm)")
             vals[k] = check_number(f"crown.{k}", v, *CROWN_RANGES[k], "mm")
         missing = [k for k in CROWN_RANGES if k not in vals]
         if missing:

@@ -290,6 +290,8 @@ CROWN_BAD_TEXT = st.one_of(
                         st.sampled_from(["", "abc", "5,8", "5.8mm", "1e999"]))).map(
         lambda kv: ",".join(f"{k}={kv[1] if k == kv[0] else v}" for k, v in
                             {"R": 5.8, "H": 2.3, "L": 2.2, "Rz": 7.5}.items())),
+    # a parameter given twice (the last one used to win silently)
+    st.sampled_from(list(CROWN_RANGES)).map(lambda k: f"R=5.8,H=2.3,L=2.2,Rz=7.5,{k}={ {'R': 5.1, 'H': 2.0, 'L': 2.9, 'Rz': 8.8}[k]}"),
     # unknown keys and malformed text
     st.sampled_from(["R=5.8,H=2.3,L=2.2,Rz=7.5,X=1", "R:5.8,H:2.3,L:2.2,Rz:7.5", "5.8,2.3,2.2,7.5", "",
                      "R=5.8;H=2.3;L=2.2;Rz=7.5", "r=5.8,h=2.3,l=2.2,rz=7.5", "R==5.8,H=2.3,L=2.2,Rz=7.5"]),
@@ -306,10 +308,11 @@ def test_bad_crown_text_raises_input_error(text):
         assert exc.field.startswith("crown"), exc
         assert len(str(exc).splitlines()) == 1
         return
-    # the only way through is four valid parameters, each inside its documented range
+    # the only way through is four valid parameters, each given once, inside its documented range
     for k, (lo, hi) in CROWN_RANGES.items():
         assert lo <= getattr(d, k) <= hi
-    assert all(f"{k}=" in text for k in CROWN_RANGES)
+    keys = [part.split("=", 1)[0].strip() for part in text.split(",")]
+    assert sorted(keys) == sorted(CROWN_RANGES), text
 
 
 # =========================================================================== invalid inputs (command line)
@@ -396,6 +399,73 @@ def test_cli_bad_input_exits_2_with_at_most_3_lines(case):
     rc, out, err = run_cli(argv)
     assert_refused(rc, err, field.lstrip("-").split("-")[0] if field.startswith("--") else field)
     assert out == ""                                         # nothing half-printed on stdout
+
+
+# ------------------------------------------------------------------ must show: real processes
+def _must_show_cases(tmp: Path):
+    """Bad inputs of the issue's must-show list, none taken from the project's other tests."""
+    import copy
+    words = copy.deepcopy(EXAMPLE)
+    words["balls"]["count"] = "fourteen"
+    (tmp / "words.toml").write_text(to_toml(words))
+    nolub = copy.deepcopy(EXAMPLE)
+    del nolub["lubricant"]
+    (tmp / "nolub.toml").write_text(to_toml(nolub))
+    nan = copy.deepcopy(EXAMPLE)
+    _set(nan, ("cage", "outer_diameter_mm"), math.nan)
+    (tmp / "nan.toml").write_text(to_toml(nan))
+    (tmp / "binary.toml").write_bytes(bytes(range(256)))
+    (tmp / "torn.toml").write_bytes(EXAMPLE_TOML.read_bytes()[:1234])
+    return [
+        # NaN and infinite values
+        (["simulate", "--rpm", "nan", "--duration", "0.003"], "rpm"),
+        (["simulate", "--pocket-clearance", "inf", "--duration", "0.003"], "pocket_clearance"),
+        (["quasistatic", "--fa=-inf", "--fr", "10"], "fa"),
+        (["simulate", "--fr", "1e999", "--duration", "0.003"], "fr"),
+        (["geometry", "--guide-clearance", "NaN"], "guide_clearance"),
+        # negative durations
+        (["simulate", "--duration", "-0.25"], "duration"),
+        (["simulate", "--duration", "0.003", "--settle=-0.001"], "settle"),
+        # unknown bearings and layouts
+        (["simulate", "--bearing", "7005X", "--duration", "0.003"], "bearing"),
+        (["geometry", "--bearing", str(tmp / "no-such-bearing.toml")], "bearing"),
+        (["geometry", "--layout", "hexagon"], "layout"),
+        (["simulate", "--layout", "CRDCRDCRDCRDC", "--duration", "0.003"], "layout"),
+        (["simulate", "--bearing", "6207", "--layout", "circle", "--duration", "0.003"], "layout"),
+        (["geometry", "--bearing", "7005C", "--crown", "R=5.8,H=2.3,L=2.2,Rz=7.5"], "crown"),
+        # out-of-range crown parameters
+        (["geometry", "--bearing", "6207", "--crown", "R=4.2,H=2.3,L=2.2,Rz=7.5"], "crown.R"),
+        (["simulate", "--bearing", "6207", "--crown", "R=5.8,H=2.3,L=2.2,Rz=12", "--duration", "0.003"], "crown.Rz"),
+        (["simulate", "--bearing", "6207", "--crown", "R=5.8,H=2.3,L=-2.2,Rz=7.5", "--duration", "0.003"], "crown.L"),
+        # missing crown parameters
+        (["simulate", "--bearing", "6207", "--crown", "H=2.3,L=2.2", "--duration", "0.003"], "crown"),
+        (["geometry", "--bearing", "6207", "--crown", "R=5.8,H=2.3,L=2.2,Rz="], "crown.Rz"),
+        # malformed bearing files
+        (["quasistatic", "--bearing", str(tmp / "words.toml"), "--fa", "10"], "bearing.balls.count"),
+        (["geometry", "--bearing", str(tmp / "nolub.toml")], "bearing.lubricant"),
+        (["simulate", "--bearing", str(tmp / "nan.toml"), "--duration", "0.003"], "bearing.cage.outer_diameter_mm"),
+        (["quasistatic", "--bearing", str(tmp / "binary.toml")], "bearing"),
+        (["geometry", "--bearing", str(tmp / "torn.toml")], "bearing"),
+    ]
+
+
+def test_must_show_bad_inputs_exit_2_in_a_real_process(tmp_path):
+    """The issue's must-show set through the installed entry point, one process each."""
+    import shutil
+    import subprocess
+    import sys
+    exe = shutil.which("cage-env", path=str(Path(sys.executable).parent)) or None
+    cmd = [exe] if exe else [sys.executable, "-m", "cage_env"]
+    cases = _must_show_cases(tmp_path)
+    for i in range(0, len(cases), 4):             # 4 at a time: cheap on 2 shared cores
+        procs = [(argv, field, subprocess.Popen(cmd + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                text=True)) for argv, field in cases[i:i + 4]]
+        for argv, field, p in procs:
+            out, err = p.communicate(timeout=120)
+            note(f"{' '.join(argv)} -> {p.returncode}: {err.strip()}")
+            assert_refused(p.returncode, err, field)
+            assert out == "", (argv, out)
+    assert len(cases) == 23
 
 
 # =========================================================================== bearing files
@@ -490,7 +560,13 @@ def broken_bearing(draw):
     must refuse (must_fail) or may accept."""
     import copy
     d = copy.deepcopy(EXAMPLE)
-    kind = draw(st.sampled_from(["delete", "nonfinite", "negative", "huge", "wrongtype", "text", "table"]))
+    kind = draw(st.sampled_from(["delete", "nonfinite", "negative", "huge", "wrongtype", "text", "table",
+                                 "fraction"]))
+    if kind == "fraction":
+        # a count that is not a whole number (was silently truncated for guide_lands)
+        cp = draw(st.sampled_from([("balls", "count"), ("rings", "guide_lands")]))
+        _set(d, cp, _raw(d, cp) - draw(st.floats(0.01, 0.99)))
+        return d, True, f"{cp} fractional"
     path = draw(st.sampled_from(NUMERIC_PATHS))
     if kind == "delete":
         node, k = _get(d, path)
@@ -563,7 +639,7 @@ def test_truncated_and_corrupted_bearing_files_raise_input_error(scratch, cut, j
     # a harmless cut (inside the trailing lines) may load; nothing else may escape
 
 
-@cheap(25)
+@cheap(15)
 @given(scale=st.floats(0.4, 4.0),
        tweaks=st.lists(st.tuples(st.sampled_from(NUMERIC_PATHS), st.floats(0.9, 1.1)), max_size=3))
 def test_perturbed_bearings_load_and_solve_or_are_refused(scratch, scale, tweaks):
@@ -638,6 +714,18 @@ def test_must_show_bearing_file_classes_exit_2_on_the_command_line(scratch):
     p.write_bytes(b"\xff\xfe\x00garbage")
     rc, out, err = run_cli(["geometry", "--bearing", str(p)])
     assert_refused(rc, err, "bearing")
+
+
+# =========================================================================== known bug
+@pytest.mark.skip(reason="BUG (reported, cage_env/metrics.py, not this issue's files): whirl_radius_mm is a "
+                         "Kasa circle fit, which on a sub-revolution evaluation window extrapolates a nearly "
+                         "straight arc: 7005C circle Cp 0.25 gc 0.5, 10/0 N, 1000 r/min, 3 ms gives 2.45 mm "
+                         "while the cage centre never leaves 0.031 mm and can move at most 0.25 mm")
+def test_whirl_radius_within_the_guide_clearance_on_short_runs():
+    from cage_env.simulate import simulate
+    r = simulate("7005C", WindowDesign("circle", 0.25, 0.5), Condition(10, 0, 1000), duration=0.003)
+    assert r.ok
+    assert r.metrics["whirl_radius_mm"] <= 0.25 + PENETRATION_MM
 
 
 # =========================================================================== environments

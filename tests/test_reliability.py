@@ -254,8 +254,12 @@ def test_kill_9_dataset_build_twice_then_resume(tmp_path, capsys):
         now = set(chunk) | set(journal)
         assert kept <= now, f"lost runs: {kept - now}"
         assert len(now) > len(kept)                          # the killed build did finish something
-        df = pd.read_parquet(out)                            # readable as a dataset in this state
-        assert df["run_id"].is_unique and set(df["run_id"]) <= now
+        if chunk:                                            # the Parquet chunks read as one dataset
+            df = pd.read_parquet(out)
+            assert df["run_id"].is_unique and set(df["run_id"]) == set(chunk)
+        from surrogate.dataset.store import DatasetStore      # chunks + the journal's complete lines
+        df = DatasetStore(out).read()
+        assert df["run_id"].is_unique and set(df["run_id"]) == now
         json.loads((out / "_manifest.json").read_text())     # the manifest is whole
         kept = now
     assert main(["dataset", "build", "--n", str(n), "--out", str(out), "--duration", "0.02", "--settle", "0.01",
@@ -384,7 +388,7 @@ def test_bit_identical_metrics_in_process_fresh_process_worker_and_dask():
     cases = {"window": WINDOW_CASE, "crown": CROWN_CASE}
     ref = {name: _in_process(c) for name, c in cases.items()}
     # the same process again, after other runs (no state carried between runs)
-    simulate(B7, "diamond", Condition(80, 10, 9000), duration=0.003, seed=99)
+    simulate(B7, "rectangle", Condition(80, 10, 9000), duration=0.003, seed=99)
     for name, c in cases.items():
         assert _bits(_in_process(c)) == _bits(ref[name]), name
     # fresh processes with other thread settings

@@ -238,9 +238,17 @@ def _parse(data: dict, origin: str) -> Bearing:
         fi=fi, fo=fo, Pd=Pd, steel=steel, inner_ring_mass=m_inner, cage=cage, lubricant=lub,
         outer_land_diameter=land_d,
         land_width=r.num("rings", "land_width_mm", 0.1, width / mm, mm, "mm", required=ctype == "window", default=0.0),
-        guide_lands=int(r.num("rings", "guide_lands", 1, 2, required=ctype == "window", default=0)),
+        guide_lands=_integer("bearing.rings.guide_lands",
+                             r.num("rings", "guide_lands", 1, 2, required=ctype == "window", default=0)),
         sources=r.sources,
     )
+
+
+def _integer(field: str, value: float) -> int:
+    """A count read as a number: refused unless whole (2.5 guide lands is a typo, not 2)."""
+    if value != int(value):
+        raise InputError(field, f"must be a whole number, got {value:g}")
+    return int(value)
 
 
 def reference_bearings() -> list[str]:
