@@ -468,6 +468,42 @@ def test_must_show_bad_inputs_exit_2_in_a_real_process(tmp_path):
     assert len(cases) == 23
 
 
+# ------------------------------------------------------------------ the layers' commands
+LAYER_BAD = [
+    (["dataset", "build", "--n", "2", "--out", "{tmp}/a", "--seed", "-1", "--duration", "0.01", "--settle", "0"],
+     "seed"),
+    (["dataset", "build", "--n", "2", "--out", "/proc/cage-env-cannot-create", "--duration", "0.01", "--settle", "0"],
+     "out"),
+    (["dataset", "build", "--n", "2", "--out", "{tmp}/b", "--duration", "0"], "duration"),
+    # shorter than the default 0.1-s settle: every run would have been stored as failed
+    (["dataset", "build", "--n", "2", "--out", "{tmp}/c", "--duration", "0.05"], "settle"),
+    (["dataset", "build", "--n", "2", "--out", "{tmp}/d", "--duration", "inf"], "duration"),
+    (["dataset", "info", "{tmp}"], "data"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--wall-limit", "nan"], "wall_limit"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--population", "1"], "population"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--workers", "0"], "workers"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--seed", "-3"], "seed"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--duration", "inf"], "duration"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--trials", "-2"], "trials"),
+    (["search", "--fa", "50", "--fr", "100", "--rpm", "3000", "--storage", "{tmp}"], "storage"),
+    (["search", "--family", "crown", "--fa", "0", "--fr", "2000", "--rpm", "20000", "--layout-space", "free"],
+     "layout_space"),
+]
+
+
+@pytest.mark.parametrize("argv, field", LAYER_BAD, ids=[" ".join(a[:2]) + f" {f}" for a, f in LAYER_BAD])
+def test_dataset_and_search_bad_inputs_exit_2(tmp_path, monkeypatch, argv, field):
+    monkeypatch.chdir(tmp_path)
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    if argv[0] == "search":
+        argv += ["--study", "bad", "--storage", str(tmp_path / "bad.journal")] if "--storage" not in argv else ["--study", "bad"]
+        argv += ["--trials", "1"] if "--trials" not in argv else []
+    rc, out, err = run_cli(argv)
+    assert_refused(rc, err, field)
+    if argv[:2] == ["dataset", "build"]:
+        assert not any((tmp_path / x).exists() for x in "abcd"), "a refused build left a directory behind"
+
+
 # =========================================================================== bearing files
 EXAMPLE = tomllib.loads(EXAMPLE_TOML.read_text())
 

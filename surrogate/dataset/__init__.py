@@ -110,11 +110,21 @@ def build(out, family: str = "window", n: int = 16, workers: int = 1, scheduler:
         raise InputError("n", f"expected a positive integer, got {n!r}")
     if scheduler is None and (int(workers) != workers or workers < 0):
         raise InputError("workers", f"expected an integer >= 0, got {workers!r}")
+    if seed is not None and (isinstance(seed, bool) or int(seed) != seed or not 0 <= int(seed) < 2 ** 32):
+        raise InputError("seed", f"expected an integer in [0, 2^32), got {seed!r}")
     for k, v in (("duration", duration), ("settle", settle)):
         if v is not None and (not math.isfinite(float(v)) or float(v) < 0):
             raise InputError(k, f"expected a finite number >= 0 s, got {v}")
     if duration is not None and settle is not None and settle >= duration:
         raise InputError("settle", f"{settle:g} s must be shorter than the duration {duration:g} s")
+    # the run settings in effect (given, else the directory's, else the family's) must make a valid
+    # run: a duration of 0, or one below the default settle, would store every run as failed
+    from cage_env.inputs import RunOptions
+    from .store import is_dataset, read_manifest
+    fam_obj = get_family(family)
+    have = read_manifest(out) if is_dataset(out) else {"duration": fam_obj.duration, "settle": fam_obj.settle}
+    RunOptions(duration=have["duration"] if duration is None else duration,
+               settle=have["settle"] if settle is None else settle)
     _probe(family)
     store = open_store(out, family, duration, settle, seed, PHYSICS_VERSION)
     try:

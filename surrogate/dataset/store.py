@@ -347,7 +347,10 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
             raise InputError("data", f"{p} is not a dataset directory")
         if p.exists() and any(x for x in p.iterdir() if not x.name.startswith(".")):
             raise InputError("out", f"{p} exists, is not empty and holds no {MANIFEST}; give a new or empty directory")
-        p.mkdir(parents=True, exist_ok=True)
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError("out", f"cannot create {p}: {exc.strerror or exc}") from None
         d = fam.duration if duration is None else float(duration)
         s = fam.settle if settle is None else float(settle)
         from cage_env import __version__
