@@ -44,6 +44,25 @@ def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     return mx + uc, my + vc, math.sqrt(max(r2, 0.0))
 
 
+#: An orbit must sweep at least this angle about its fitted centre for the fit to be a whirl circle.
+MIN_WHIRL_SWEEP_RAD = math.pi
+
+
+def orbit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Centre and radius of the cage-centre orbit: the fitted circle (PHYSICS.md §8) when the
+    orbit sweeps at least half a turn about its centre; otherwise (a window shorter than the
+    whirl period, or a cage pressed to one side) the fit extrapolates a nearly straight arc to
+    a radius larger than the clearance allows, so the centroid and the mean distance from it
+    are used: the size of the motion that was observed."""
+    xc, yc, r = fit_circle(x, y)
+    if r > 0.0 and len(x) > 2:
+        ang = np.unwrap(np.arctan2(y - yc, x - xc))
+        if float(ang.max() - ang.min()) >= MIN_WHIRL_SWEEP_RAD:
+            return xc, yc, r
+    mx, my = float(np.mean(x)), float(np.mean(y))
+    return mx, my, float(np.mean(np.hypot(x - mx, y - my)))
+
+
 def skid_per_revolution(t: np.ndarray, theta: np.ndarray, omega_i: float, omega_th: float) -> np.ndarray:
     """Skid (%) of the mean cage speed over each whole inner-ring revolution in the window."""
     T = 2.0 * math.pi / omega_i
@@ -94,7 +113,7 @@ def compute_metrics(model, ts, ys, auxs, acc, peak_pocket, settle: float) -> dic
     y = ys[sel]
     x_mm = y[:, C] * 1e3
     y_mm = y[:, C + 1] * 1e3
-    xc, yc, r = fit_circle(x_mm, y_mm)
+    xc, yc, r = orbit_circle(x_mm, y_mm)
     dist = np.hypot(x_mm - xc, y_mm - yc)
     omega_i = model.P[L.WI]
     skid = skid_per_revolution(t, y[:, C + 6], omega_i, model.omega_th)
