@@ -112,7 +112,9 @@ def check_physical_bounds(r, clearance_radius_mm: float, dw_mm: float) -> None:
     # so the orbit's extent is bounded by the clearance diameter
     assert 0.0 <= m["vibration_amplitude_mm"] <= 2.0 * reach
     assert 0.0 <= m["whirl_range_mm"] <= 2.0 * reach
-    assert m["whirl_radius_mm"] >= 0.0
+    # an orbit inside that circle has a radius no larger than it (the whirl radius is a fitted
+    # circle only when the orbit sweeps half a turn, else the mean distance from the centroid)
+    assert 0.0 <= m["whirl_radius_mm"] <= reach, (m["whirl_radius_mm"], reach)
     # the cage turns forward, and not faster than twice the pure-rolling speed
     assert -100.0 <= m["skid_pct"] <= 100.0, m["skid_pct"]
     assert m["skid_std_pct"] >= 0.0
@@ -462,7 +464,6 @@ def test_must_show_bad_inputs_exit_2_in_a_real_process(tmp_path):
                                                 text=True)) for argv, field in cases[i:i + 4]]
         for argv, field, p in procs:
             out, err = p.communicate(timeout=120)
-            note(f"{' '.join(argv)} -> {p.returncode}: {err.strip()}")
             assert_refused(p.returncode, err, field)
             assert out == "", (argv, out)
     assert len(cases) == 23
@@ -752,12 +753,10 @@ def test_must_show_bearing_file_classes_exit_2_on_the_command_line(scratch):
     assert_refused(rc, err, "bearing")
 
 
-# =========================================================================== known bug
-@pytest.mark.skip(reason="BUG (reported, cage_env/metrics.py, not this issue's files): whirl_radius_mm is a "
-                         "Kasa circle fit, which on a sub-revolution evaluation window extrapolates a nearly "
-                         "straight arc: 7005C circle Cp 0.25 gc 0.5, 10/0 N, 1000 r/min, 3 ms gives 2.45 mm "
-                         "while the cage centre never leaves 0.031 mm and can move at most 0.25 mm")
+# =========================================================================== regression
 def test_whirl_radius_within_the_guide_clearance_on_short_runs():
+    """Found by the window property above: a Kasa fit of the short arc of a 3-ms run gave 2.45 mm
+    for a cage that never left 0.031 mm (fixed in cage_env/metrics.py, `orbit_circle`)."""
     from cage_env.simulate import simulate
     r = simulate("7005C", WindowDesign("circle", 0.25, 0.5), Condition(10, 0, 1000), duration=0.003)
     assert r.ok
