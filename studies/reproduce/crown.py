@@ -190,13 +190,14 @@ def _orbits(out, path, ok):
                 continue
             t, xy = s["t"], s["cage_xy_mm"]
             ev = t >= float(s["settle"])
-            a, b = fg.thin(xy[~ev], 400), fg.thin(xy[ev], 1200)
-            ax.plot(a[:, 0], a[:, 1], color="0.8", lw=0.3)
-            ax.plot(b[:, 0], b[:, 1], lw=0.4)
+            # the saved series is too coarse for a line at 20 000 r/min (a few samples per cage
+            # revolution): points show the annulus the orbit fills
+            b = fg.thin(xy[ev], 2000)
+            ax.scatter(b[:, 0], b[:, 1], s=0.4, lw=0, rasterized=True)
             ax.set_aspect("equal")
             ax.set_title(f"{p} = {v:g}: r = {fg.finite(r['whirl_radius_mm']):.3f}", fontsize=7)
             ax.tick_params(labelsize=6)
-    fig.suptitle("6207 crown cage: cage-centre orbit (mm; grey: settling, colour: evaluated last part)", fontsize=9)
+    fig.suptitle("6207 crown cage: cage-centre positions sampled over the evaluated last part (mm)", fontsize=9)
     return fg.save(fig, path)
 
 

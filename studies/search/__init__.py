@@ -2,10 +2,13 @@
 
 - `space`: design spaces (window: presets | periodic | free layouts and clearances; crown: R, H, L, Rz, Cp)
 - `objectives`: metric → objective, normalisation, Pareto front, exact hypervolume
-- `backends`: `evaluate(design, condition) -> metrics` (simulator now; surrogate plug-in point)
+- `backends`: `evaluate(design, condition) -> metrics` (simulator, or a trained surrogate)
+- `assisted`: the surrogate-assisted loop (screen on the surrogate, correct it with the
+  simulator's answers, verify optimistic Pareto candidates on the simulator)
 - `study`: storage (journal file or database URL), samplers, the trial loop, worker processes
 - `report`: Pareto table, JSON, PNG plots
-- `cli`: the `search` sub-command
+- `benchmark`: hypervolume against simulator calls of the samplers and the assisted loop
+- `cli`: the `search` and `search-benchmark` sub-commands
 
 Python use::
 
