@@ -91,3 +91,22 @@ def test_cli_evaluate_of_a_folder_without_a_policy_exits_2(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
     assert "policy" in p.stderr and len(p.stderr.strip().splitlines()) <= 3
+
+
+def test_reference_scores_return_is_the_improvement_over_the_initial_design(ppo_dir):
+    from studies.rl.scores import episode_scores, reference_scores
+    r = reference_scores("window", {"ppo": str(ppo_dir)}, episodes=1)
+    assert set(r) >= {"random", "ppo"} and r["ppo"]["episodes"] == 6
+    # refine-mode rewards telescope: the return is initial minus final scalar objective
+    import gymnasium as gym
+    env = gym.make("cage_env/CageDesign-v0", mode="refine", max_steps=10, backend="surrogate")
+    _, info = env.reset(seed=0, options=r["conditions"][0])
+    first = info["scalar_objective"]
+    total = 0.0
+    env.action_space.seed(0)
+    for _ in range(10):
+        _, rew, _, trunc, info = env.step(env.action_space.sample())
+        total += rew
+    assert total == pytest.approx(first - info["scalar_objective"], abs=1e-5)
+    s = episode_scores("cage_env/CageDesign-v0", lambda e, o: e.action_space.sample(), r["conditions"][:1], 1)
+    assert s["return_mean"] == pytest.approx(total, abs=1e-5)     # the same seeded episode

@@ -3,6 +3,7 @@
     cage-env rl train --env window|crown|ID --algo ppo|sac --timesteps N --out DIR
         [--backend surrogate|sim] [--model SURROGATE] [--seed S] [--n-envs K] [--vec auto|dummy|subproc]
     cage-env rl evaluate --policy DIR [--episodes K] [--backend sim|surrogate] [--duration S] [--json]
+    cage-env rl scores --family window [--policy ppo=DIR --policy sac=DIR] [--episodes 5] [--json]
     cage-env rl benchmark --family window|crown --budget N --seeds K [--timesteps T] [--duration S]
         [--methods random,tpe,nsga2,ppo,sac] [--conditions 0,1] --out DIR [--json]
 """
@@ -38,6 +39,14 @@ def register(sub) -> None:
     e.add_argument("--duration", type=float, default=0.3, help="sim backend: simulated time per evaluation (s)")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_cmd_evaluate)
+
+    r = rl.add_parser("scores", help="reference scores (random and trained policies) on the surrogate")
+    r.add_argument("--family", choices=("window", "crown"), required=True)
+    r.add_argument("--policy", action="append", default=[], help="NAME=DIR of a trained policy (repeatable)")
+    r.add_argument("--episodes", type=int, default=5, help="episodes per reference condition")
+    r.add_argument("--model", default=None, help="surrogate model folder (default: the shipped one)")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_cmd_scores)
 
     b = rl.add_parser("benchmark", help="policies against random/TPE/NSGA-II at equal simulator budgets")
     b.add_argument("--family", choices=("window", "crown"), required=True)
@@ -89,6 +98,30 @@ def _cmd_evaluate(args) -> None:
         print(f"  Fa {cc['fa']:g} N, Fr {cc['fr']:g} N, {cc['rpm']:g} r/min: initial {c['initial_scalar']:.4f} "
               f"-> best {c['best_scalar']:.4f}  {c['best_design']}")
     print(f"mean best scalar objective {r['mean_best_scalar']}, initial {r['mean_initial_scalar']}")
+
+
+def _cmd_scores(args) -> None:
+    from cage_env.cli import emit_json
+    from cage_env.errors import InputError
+    from .scores import reference_scores
+    pols = {}
+    for item in args.policy:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise InputError("policy", f"expected NAME=DIR, got {item!r}")
+        pols[name] = path
+    if not 1 <= args.episodes <= 1000:
+        raise InputError("episodes", f"expected 1 to 1000, got {args.episodes}")
+    r = reference_scores(args.family, pols, args.episodes, args.model)
+    if args.json:
+        emit_json(r)
+        return
+    print(f"{r['env_id']}, refine mode, surrogate backend, {len(r['conditions'])} reference conditions")
+    print("| agent | episode return | best scalar objective |\n|---|---|---|")
+    for k, v in r.items():
+        if isinstance(v, dict) and "return_mean" in v:
+            print(f"| {k} | {v['return_mean']:.4f} ± {v['return_std']:.4f} | "
+                  f"{v['best_scalar_mean']:.4f} ± {v['best_scalar_std']:.4f} |")
 
 
 def _cmd_benchmark(args) -> None:
