@@ -168,7 +168,7 @@ def _orbits(fdir, idx, lays, loads, series):
             ax.set_title(f"{lay} {ll} N\nr = {fg.finite(r['whirl_radius_mm']):.3f} mm", fontsize=7)
             ax.tick_params(labelsize=6)
     fig.suptitle("cage-centre orbit (x = load direction, mm; grey: settling; dashed: guide clearance)", fontsize=9)
-    return fg.save(fig, fdir / "orbits.png")
+    return fg.save(fig, fdir / "orbits.png", dpi=75)
 
 
 def _whirl(fdir, idx, lays, loads):

@@ -91,8 +91,10 @@ def hyperparameters(algo: str, timesteps: int, n_envs: int) -> dict:
         return {"n_steps": n_steps, "batch_size": min(64, n_steps * n_envs), "n_epochs": 10,
                 "learning_rate": 3e-4, "gamma": 0.95, "ent_coef": 0.0}
     if algo == "sac":
+        # one gradient step per 4 environment steps: SB3's default (one per step) makes 10⁵ steps
+        # cost ≈ 10⁵ updates of three 256×256 networks, hours on a shared 2-core machine
         return {"learning_starts": min(1000, max(10, int(timesteps) // 4)), "buffer_size": 100_000,
-                "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.95, "train_freq": 1, "gradient_steps": 1}
+                "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.95, "train_freq": 4, "gradient_steps": 1}
     raise InputError("algo", f"unknown {algo!r}; allowed {', '.join(ALGOS)}")
 
 
