@@ -26,3 +26,9 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     import numba.core.config as _nb_config
 
     _nb_config.CACHE_DIR = _cache_dir()
+
+#: LLVM fast-math flags of the contact kernels: reassociation, reciprocals, contraction into
+#: FMA, approximate-function and signed-zero freedom (≈ 20 % less CPU per right-hand side,
+#: `benchmarks/RESULTS.md`). Not "nnan"/"ninf": the integrator's divergence detection needs
+#: NaN and infinity to survive.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}

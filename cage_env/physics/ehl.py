@@ -11,12 +11,14 @@ import math
 
 import numba as nb
 
+from . import FASTMATH
+
 # Film floor (m): below about the composite roughness of ground steel and a
 # machined polymer the film formula no longer describes the gap.
 H_FLOOR = 5.0e-8
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def central_film(u_entrain, q, rx, kappa, e_prime, eta0, alpha_pv):
     """Central film thickness h_c (m); the floor H_FLOOR when load or speed vanish."""
     if q <= 0.0 or u_entrain <= 0.0:
@@ -34,7 +36,7 @@ def film_constant(rx: float, kappa: float, e_prime: float, alpha_pv: float) -> f
     return 2.69 * (alpha_pv * e_prime) ** 0.53 * (1.0 - 0.61 * math.exp(-0.73 * kappa)) * rx
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def central_film_fixed(u_entrain, q, rx, c_film, e_prime, eta0):
     """`central_film` with the constant factor precomputed (`film_constant`): two logarithms, one exponential."""
     if q <= 0.0 or u_entrain <= 0.0:
@@ -45,7 +47,7 @@ def central_film_fixed(u_entrain, q, rx, c_film, e_prime, eta0):
     return h if h > H_FLOOR else H_FLOOR
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def minimum_film(u_entrain, q, rx, kappa, e_prime, eta0, alpha_pv):
     """Minimum film thickness h_min (m), same groups as `central_film`."""
     if q <= 0.0 or u_entrain <= 0.0:
@@ -57,7 +59,7 @@ def minimum_film(u_entrain, q, rx, kappa, e_prime, eta0, alpha_pv):
     return h if h > H_FLOOR else H_FLOOR
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def barus_viscosity(eta0, alpha_pv, p):
     """η(p) = η0 exp(α p) (Barus). Exponent capped at 30: beyond, the limiting shear governs anyway."""
     x = alpha_pv * p

@@ -12,16 +12,18 @@ import math
 
 import numba as nb
 
+from . import FASTMATH
+
 PI = math.pi
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def effective_modulus(E1, nu1, E2, nu2):
     """E' = 2 / ((1 − ν1²)/E1 + (1 − ν2²)/E2)."""
     return 2.0 / ((1.0 - nu1 * nu1) / E1 + (1.0 - nu2 * nu2) / E2)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def relative_radii(inv_rx_sum, inv_ry_sum):
     """(Rx, Ry, R) from the curvature sums in the two principal planes, ordered Ry ≥ Rx.
 
@@ -34,7 +36,7 @@ def relative_radii(inv_rx_sum, inv_ry_sum):
     return rx, ry, rx * ry / (rx + ry)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def hb_parameters(rx, ry):
     """Hamrock–Brewe ellipticity κ = a/b, elliptic integrals Ɛ (2nd kind) and F (1st kind)."""
     ratio = ry / rx
@@ -44,7 +46,7 @@ def hb_parameters(rx, ry):
     return kappa, e2, f1
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def stiffness(rx, ry, e_prime):
     """Load–deflection constant K in Q = K δ^1.5 (N/m^1.5).
 
@@ -55,7 +57,7 @@ def stiffness(rx, ry, e_prime):
     return PI * kappa * e_prime * math.sqrt(2.0 * e2 * r / (9.0 * f1 * f1 * f1))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def semi_axes(q, rx, ry, e_prime):
     """Semi-axes (a major, b minor) of the contact ellipse under load q (m)."""
     if q <= 0.0:
@@ -67,7 +69,7 @@ def semi_axes(q, rx, ry, e_prime):
     return a, b
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def deflection(q, rx, ry, e_prime):
     """Mutual approach δ (m) under load q (N)."""
     if q <= 0.0:
@@ -75,7 +77,7 @@ def deflection(q, rx, ry, e_prime):
     return (q / stiffness(rx, ry, e_prime)) ** (2.0 / 3.0)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def peak_pressure(q, a, b):
     """Maximum Hertz pressure p0 = 3Q / (2π a b)."""
     if q <= 0.0 or a <= 0.0 or b <= 0.0:
@@ -83,7 +85,7 @@ def peak_pressure(q, a, b):
     return 1.5 * q / (PI * a * b)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def hunt_crossley_force(k, delta, delta_dot, alpha_hc):
     """Normal force K δ^1.5 + (3/2) α K δ^1.5 δ̇, never pulling (≥ 0).
 
@@ -114,7 +116,7 @@ def hunt_crossley_coefficient(e: float) -> float:
     return brentq(g, 0.1 * (1.0 - e), (1.0 - 1e-12) / e, xtol=1e-15) / 1.5
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_state(delta, rx, ry, e_prime):
     """Elastic load, semi-axes and ellipticity at approach δ, sharing one logarithm.
 

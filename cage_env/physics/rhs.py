@@ -19,18 +19,19 @@ import math
 import numba as nb
 import numpy as np
 
+from . import FASTMATH
 from . import layout as L
 from .ehl import barus_viscosity, central_film_fixed
 from .hertz import contact_state
 from .traction import traction_mu
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _hc_alpha(c_e, vimp_c, ddot, v_floor, fel, delta, m_eff):
     """Hunt–Crossley α = c(e)/ΔV (`hertz.hunt_crossley_coefficient`).
 
@@ -54,7 +55,7 @@ def _hc_alpha(c_e, vimp_c, ddot, v_floor, fel, delta, m_eff):
     return c_e / v
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _series_hertz(delta, k, k_claw):
     """Hertz contact in series with a linear claw spring: returns (F, Hertz approach).
 
@@ -77,7 +78,7 @@ def _series_hertz(delta, k, k_claw):
     return k * x * math.sqrt(x), x
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=FASTMATH)
 def _race_contact(P, I, sxi, swt, bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
                   cx, cy, cz, vcx, vcy, vcz, wring, r_g, f, rd, inner, vimp_c):
     """Ball–raceway contact. Returns force and moment on the ball, Q, δ, δ̇, cos α, sin-sign α.
@@ -235,7 +236,7 @@ def _race_contact(P, I, sxi, swt, bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
     return (fx, fy, fz, mx, my, mz, q, delta, ddot, cos_a, nz)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=FASTMATH)
 def _patch(P, I, pxg, pyg, pwg, F, a, b, rx, c_film,
            qx, qy, qz, nx, ny, nz, e1x, e1y, e1z, e2x, e2y, e2z,
            bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
@@ -349,7 +350,7 @@ def _patch(P, I, pxg, pyg, pwg, F, a, b, rx, c_film,
     return fx, fy, fz, mbx, mby, mbz, mcx, mcy, mcz, P[L.K_WEAR] * wear
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=FASTMATH)
 def rhs(t, y, P, I, shapes, pk, sxi, swt, pxg, pyg, pwg, vimp, dydt, aux, cst):
     """dy/dt of the bearing at state y. Fills aux (per-pocket outputs) and cst (δ, δ̇ per contact)."""
     Z = I[L.I_Z]

@@ -10,6 +10,8 @@ import math
 
 import numba as nb
 
+from . import FASTMATH
+
 
 def traction_coefficients(mu_max: float, s_max: float, mu_inf: float) -> tuple[float, float, float, float]:
     """(A, B, C, D) with μ(0) = 0, dμ/ds(s_max) = 0, μ(s_max) = μmax, μ(∞) = μ∞.
@@ -38,7 +40,7 @@ def traction_coefficients(mu_max: float, s_max: float, mu_inf: float) -> tuple[f
     return a, b, c, mu_inf
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def traction_mu(s, a, b, c, d, mu_cap):
     """Traction coefficient at slide-to-roll ratio s ≥ 0, capped at τ_L/p = mu_cap."""
     mu = (a + b * s) * math.exp(-c * s) + d
