@@ -121,6 +121,7 @@ def run_model(model, duration, settle, progress=False, wall_limit_s=3600.0, h_ma
     t0 = time.perf_counter()
     jit_s = _ensure_compiled()
     t_int = time.perf_counter()
+    cpu_int = time.thread_time()          # CPU of this thread: what a shared machine does not inflate
     status = 0
     bar = None
     if progress:
@@ -145,11 +146,13 @@ def run_model(model, duration, settle, progress=False, wall_limit_s=3600.0, h_ma
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - t_int
+    cpu = time.thread_time() - cpu_int
     ns = int(work.st[integ.ST_NS])
     ts = work.ts[:ns]
     ys = work.ys[:ns]
     auxs = work.auxs[:ns]
     meta = _meta(model, duration, settle, work, wall, jit_s, build_s, seed)
+    meta["cpu_s"] = cpu
     if status == 0 and not np.all(np.isfinite(ys)):
         status, reason = 1, integ.STATUS_TEXT[1]
     if status != 0:

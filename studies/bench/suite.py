@@ -12,8 +12,11 @@ Reference cases (DESIGN.md / issue 5):
 - crown: 6207, default crown, Fa/Fr = 0/2000 N, 20000 r/min (null while the
   crown simulator raises InputError "... not available ...").
 
-Times are wall-clock (`time.perf_counter`) of this process; on a shared
-machine they are as noisy as its load (recorded in `machine.loadavg`).
+Per-evaluation kernel times (numba and NumPy right-hand sides) are CPU time of
+the timing thread (`time.thread_time`), which other processes on a shared
+machine do not inflate; run times (`*_wall_s_per_sim_s`, worker scaling, JIT)
+are wall-clock and as noisy as the load (recorded in `machine.loadavg`);
+`window_cpu_s_per_sim_s` is the integration's CPU time beside its wall time.
 """
 from __future__ import annotations
 
@@ -195,7 +198,8 @@ def _rhs_case(model, y, vimp):
 def time_rhs_many(cases, repeats: int, target_s: float) -> list[dict]:
     """µs per numba RHS evaluation for each (model, y, vimp) in `cases`: `repeats` rounds, each
     timing one block of n calls per case from compiled code (`kernels.rhs_loop`), n chosen so a
-    case's blocks take about `target_s` in all. Interleaving the cases round by round spreads a
+    case's blocks take about `target_s` in all. CPU time of this thread (`time.thread_time`), so
+    that other processes on a shared machine do not inflate it. Interleaving the cases round by round spreads a
     shared machine's load bursts over all of them instead of hitting one. Median, IQR, min."""
     from .kernels import rhs_loop
     prepared = []
@@ -204,9 +208,9 @@ def time_rhs_many(cases, repeats: int, target_s: float) -> list[dict]:
         rhs_loop(1, 0.0, *a)                      # compile (first case only) / warm
         n = 1
         while True:
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             rhs_loop(n, 0.0, *a)
-            dt = time.perf_counter() - t0
+            dt = time.thread_time() - t0
             if dt > 0.005 or n >= 1 << 20:
                 break
             n *= 4
@@ -214,9 +218,9 @@ def time_rhs_many(cases, repeats: int, target_s: float) -> list[dict]:
     samples = [[] for _ in prepared]
     for _ in range(repeats):
         for i, (a, nb_) in enumerate(prepared):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             rhs_loop(nb_, 0.0, *a)
-            samples[i].append((time.perf_counter() - t0) / nb_ * 1e6)
+            samples[i].append((time.thread_time() - t0) / nb_ * 1e6)
     out = []
     for (a, nb_), smp in zip(prepared, samples):
         med, iqr, mn = _median_spread(smp)
@@ -235,9 +239,9 @@ def _time_numpy_us(model, y, vimp, repeats):
     rhs_numpy(0.0, y, *args, vimp)
     samples = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         rhs_numpy(0.0, y, *args, vimp)
-        samples.append((time.perf_counter() - t0) * 1e6)
+        samples.append((time.thread_time() - t0) * 1e6)
     med, iqr, mn = _median_spread(samples)
     return {"us": med, "iqr_us": iqr, "min_us": mn, "calls": repeats}
 
@@ -329,7 +333,9 @@ def window_run(cfg):
         notes.append(f"window run: {res.status} ({res.reason}) at t = {t:.4g} s; rate from the time reached")
     elif not res.ok:
         notes.append(f"window run: integration ok, {res.reason} (run too short for metrics)")
+    cpu = m.get("cpu_s")
     values = {"window_wall_s_per_sim_s": rate,
+              "window_cpu_s_per_sim_s": (cpu / t) if cpu is not None and t > 0 else None,
               "rhs_evals_per_rev": (m["rhs_evals"] / revs) if revs > 0 else None}
     details = {"window_run": {"case": dict(WINDOW_CASE), "duration_s": dur, "t_reached_s": t,
                               "status": res.status, "wall_s": m["wall_s"], "build_s": m.get("build_s"),
@@ -784,7 +790,7 @@ def surrogate_predictions(cfg):
 MEASUREMENTS = (
     ("rhs_window", rhs_window, ("rhs_us_window", "rhs_speedup_vs_numpy")),
     ("rhs_crown", rhs_crown, ("rhs_us_crown",)),
-    ("window_run", window_run, ("window_wall_s_per_sim_s", "rhs_evals_per_rev")),
+    ("window_run", window_run, ("window_wall_s_per_sim_s", "window_cpu_s_per_sim_s", "rhs_evals_per_rev")),
     ("crown_run", crown_run, ("crown_wall_s_per_sim_s",)),
     ("solve_ivp", solve_ivp_baseline, ("solve_ivp_speedup",)),
     ("workers", worker_scaling, ("worker_scaling_2",)),
@@ -839,6 +845,7 @@ _ROWS = (
     ("rhs_us_crown", "µs", "RHS evaluation, 6207 crown (initial state)"),
     ("rhs_evals_per_rev", "", "RHS evaluations per inner-ring revolution"),
     ("window_wall_s_per_sim_s", "s/s", "integration wall per simulated s, 7005C 3000 r/min 50/100 N"),
+    ("window_cpu_s_per_sim_s", "s/s", "the same in CPU s of the integrating thread (load-independent)"),
     ("crown_wall_s_per_sim_s", "s/s", "integration wall per simulated s, 6207 20000 r/min Fr 2000 N"),
     ("rhs_speedup_vs_numpy", "×", "numba RHS over the NumPy reference"),
     ("solve_ivp_speedup", "×", "our run over solve_ivp(RK45) + NumPy RHS"),
