@@ -79,8 +79,7 @@ def simulate_case(spec: dict):
     from cage_env.catalogue import load_bearing
     from cage_env.errors import InputError
     from cage_env.geometry.crown import crown_geometry
-    from cage_env.inputs import Condition, CrownDesign
-    from cage_env.simulate import simulate
+    from cage_env.inputs import CrownDesign
     b = load_bearing(BEARING)
     try:
         design = CrownDesign(**{k: spec[k] for k in PARAMS})
@@ -90,14 +89,7 @@ def simulate_case(spec: dict):
     j = g.to_json()
     geometry = {"mass_g": j["mass_g"], "Xs_mm": j["geometric_center_mm"], "Xq_mm": j["mass_center_mm"],
                 "e_mm": j["eccentricity_mm"], "claw_opening_mm": g.claw_opening * 1e3}
-    res = simulate(b, design, Condition(fa=spec["fa"], fr=spec["fr"], rpm=spec["rpm"]),
-                   duration=spec["duration"], settle=spec["settle"], seed=spec["seed"])
-    small, extra = runner.reduce_series(res.series, spec["settle"])
-    meta = {k: res.meta.get(k) for k in ("wall_s", "steps", "rhs_evals", "omega_th_rpm", "contact_angle_th_deg",
-                                         "version", "physics_version")}
-    fields = {"metrics": {k: float(v) for k, v in res.metrics.items()}, "extra": extra, "geometry": geometry,
-              "meta": meta}
-    return res.status, res.reason, fields, small
+    return runner.simulated_fields(b, design, spec, geometry)
 
 
 def build(out, specs: list[dict], figures: bool = True) -> dict:

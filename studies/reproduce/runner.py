@@ -10,8 +10,7 @@ the JSON last, so its presence marks a finished case. A rerun skips every case w
 exists with the same settings (duration, settle, seed, physics version); failed and
 infeasible cases are skipped too unless ``retry_failed``. The executor is the dataset
 runner's (`surrogate.dataset.runner.make_executor`: spawn pool, the numba cache warmed in the
-parent, one thread per worker) when that package is importable, else an equivalent local
-pool; ``workers=0`` runs in this process.
+parent, one thread per worker); ``workers=0`` runs in this process.
 """
 from __future__ import annotations
 
@@ -105,43 +104,27 @@ def run_case(spec: dict) -> dict:
     return record
 
 
-class _Serial(cf.Executor):
-    def submit(self, fn, /, *args, **kwargs):
-        f = cf.Future()
-        try:
-            f.set_result(fn(*args, **kwargs))
-        except BaseException as exc:    # noqa: BLE001
-            f.set_exception(exc)
-        return f
-
-
 @contextlib.contextmanager
 def _executor(workers: int):
-    """(executor, slots, description): the dataset runner's executor if present, else our own."""
-    try:
-        from surrogate.dataset.runner import make_executor
-    except ImportError:
-        make_executor = None
-    if make_executor is not None:
-        with make_executor(workers) as (ex, slots, desc):
-            yield ex, max(1, min(slots, workers or 1)), dict(desc, runner="surrogate.dataset.runner")
-        return
-    if workers <= 0:
-        yield _Serial(), 1, {"executor": "serial", "workers": 0}
-        return
-    import multiprocessing as mp
-    from cage_env.simulate import warm_up
-    from cage_env.workers import pin_threads, single_threaded_children
-    warm_up()
-    with single_threaded_children():
-        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=pin_threads)
-    try:
-        yield ex, workers, {"executor": "processes", "workers": workers}
-    except BaseException:
-        ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    else:
-        ex.shutdown(wait=True)
+    """(executor, slots, description): the dataset runner's executor (spawn pool, warmed numba
+    cache, one thread per worker; serial for workers = 0), at most one case per worker in flight."""
+    from surrogate.dataset.runner import make_executor
+    with make_executor(workers) as (ex, slots, desc):
+        yield ex, max(1, min(slots, workers or 1)), dict(desc, runner="surrogate.dataset.runner")
+
+
+def simulated_fields(bearing, design, spec: dict, geometry: dict):
+    """Run one case and keep what the tables and figures need: (status, reason, fields, series)."""
+    from cage_env.inputs import Condition
+    from cage_env.simulate import simulate
+    res = simulate(bearing, design, Condition(fa=spec["fa"], fr=spec["fr"], rpm=spec["rpm"]),
+                   duration=spec["duration"], settle=spec["settle"], seed=spec["seed"])
+    small, extra = reduce_series(res.series, spec["settle"])
+    meta = {k: res.meta.get(k) for k in ("wall_s", "steps", "rhs_evals", "omega_th_rpm", "contact_angle_th_deg",
+                                         "version", "physics_version")}
+    fields = {"metrics": {k: float(v) for k, v in res.metrics.items()}, "extra": extra, "geometry": geometry,
+              "meta": meta}
+    return res.status, res.reason, fields, small
 
 
 def run_cases(specs: list[dict], out, workers: int = 2, retry_failed: bool = False,

@@ -64,8 +64,7 @@ def case_inputs(spec: dict) -> dict:
 def simulate_case(spec: dict):
     from cage_env.catalogue import load_bearing
     from cage_env.geometry.window import window_geometry
-    from cage_env.inputs import Condition, WindowDesign
-    from cage_env.simulate import simulate
+    from cage_env.inputs import WindowDesign
     b = load_bearing(BEARING)
     design = WindowDesign(layout=spec["layout"])
     geo = window_geometry(b, design, check=False)
@@ -73,14 +72,7 @@ def simulate_case(spec: dict):
                 "cage_mass_g": geo.mass * 1e3 if math.isfinite(geo.mass) else None}
     if not geo.feasible:
         return "infeasible", geo.reason, {"geometry": geometry}, None
-    res = simulate(b, design, Condition(fa=spec["fa"], fr=spec["fr"], rpm=spec["rpm"]),
-                   duration=spec["duration"], settle=spec["settle"], seed=spec["seed"])
-    small, extra = runner.reduce_series(res.series, spec["settle"])
-    meta = {k: res.meta.get(k) for k in ("wall_s", "steps", "rhs_evals", "omega_th_rpm", "contact_angle_th_deg",
-                                         "version", "physics_version")}
-    fields = {"metrics": {k: float(v) for k, v in res.metrics.items()}, "extra": extra, "geometry": geometry,
-              "meta": meta}
-    return res.status, res.reason, fields, small
+    return runner.simulated_fields(b, design, spec, geometry)
 
 
 def build(out, specs: list[dict], figures: bool = True) -> dict:
