@@ -110,3 +110,11 @@ def test_reference_scores_return_is_the_improvement_over_the_initial_design(ppo_
     assert total == pytest.approx(first - info["scalar_objective"], abs=1e-5)
     s = episode_scores("cage_env/CageDesign-v0", lambda e, o: e.action_space.sample(), r["conditions"][:1], 1)
     assert s["return_mean"] == pytest.approx(total, abs=1e-5)     # the same seeded episode
+
+
+def test_crown_environment_trains_on_its_surrogate(tmp_path):
+    cfg = train("crown", "ppo", 64, tmp_path / "crown", backend="surrogate")
+    assert cfg["env_id"] == "cage_env/CrownCage-v0"
+    r = evaluate_policy(tmp_path / "crown", episodes=1, backend="surrogate")
+    assert r["conditions"][0]["condition"] == {"fa": 0.0, "fr": 2000.0, "rpm": 20000.0}
+    assert math.isfinite(r["conditions"][0]["best_scalar"])
