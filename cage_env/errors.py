@@ -14,7 +14,12 @@ class InputError(ValueError):
 
     def __init__(self, field: str, message: str):
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}")
+
+    def __reduce__(self):
+        # rebuilt from both arguments: a worker process's InputError reaches the parent intact
+        return type(self), (self.field, self.message)
 
 
 def check_number(field: str, value, lo: float | None = None, hi: float | None = None,

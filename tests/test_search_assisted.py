@@ -90,3 +90,33 @@ def test_calls_to_target_and_goal_bookkeeping():
     assert s["methods"]["assisted"]["calls_to_95pct"] == [1]
     assert s["methods"]["nsga2"]["calls_to_95pct"] == [3]
     assert s["goal_assisted_vs_nsga2"]["met"] is False        # 1 > 3/5
+
+
+def test_a_design_the_simulator_refuses_is_infeasible_not_a_stop(tmp_path):
+    """The space's fast crown check can pass a design whose solid falls apart; the trial is then
+    infeasible (a constraint violation), the search goes on and no simulator call is counted."""
+    from studies.search.study import run_trials
+
+    class Refusing:
+        name = "sim"
+
+        def evaluate(self, design, condition):
+            raise InputError("crown", "the claws fall apart")
+
+        def describe(self):
+            return {}
+
+    c = SearchConfig(family="crown", bearing="6207", fa=0.0, fr=2000.0, rpm=20000.0, layout_space=None,
+                     sampler="random", seed=0, duration=0.02, settle=0.01, study_name="c",
+                     storage=str(tmp_path / "c.journal"))
+    got = run_trials(c, 2, backend=Refusing())
+    assert got == {"ok": 0, "infeasible": 2, "failed": 0}
+    s = open_study(c)
+    assert sim_calls(s.study) == 0
+    assert all(t.user_attrs["infeasible_reason"].startswith("crown:") for t in s.study.get_trials())
+
+
+def test_input_error_survives_a_process_boundary():
+    import pickle
+    e = pickle.loads(pickle.dumps(InputError("fa", "expected 0 to 500 N")))
+    assert e.field == "fa" and str(e) == "fa: expected 0 to 500 N"

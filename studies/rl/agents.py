@@ -58,6 +58,8 @@ class EnvFactory:
 def env_kwargs(backend: str, model=None, duration: float = 0.3, settle=None, max_steps: int = 10) -> dict:
     if backend not in ("surrogate", "sim"):
         raise InputError("backend", f"unknown {backend!r}; allowed surrogate, sim")
+    if isinstance(max_steps, bool) or not 1 <= int(max_steps) <= 10_000:
+        raise InputError("max_steps", f"expected 1 to 10000 proposals per episode, got {max_steps}")
     kw = {"mode": "refine", "max_steps": int(max_steps), "backend": backend}
     if backend == "surrogate":
         kw["model_path"] = model
@@ -114,11 +116,19 @@ def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate
         raise InputError("timesteps", f"expected 1 to 1e8 environment steps, got {timesteps}")
     if not 1 <= int(n_envs) <= 64:
         raise InputError("n_envs", f"expected 1 to 64 environments, got {n_envs}")
+    if isinstance(seed, bool) or not 0 <= int(seed) < 2 ** 31:
+        raise InputError("seed", f"expected an integer in [0, 2^31), got {seed}")
     kwargs = env_kwargs(backend, model, duration, settle, max_steps)
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError("out", f"{out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)          # small networks: one thread is fastest and reproducible
-    venv, vec_used = make_vec(env_id, kwargs, n_envs, seed, vec)
+    from cage_env.envs import BackendUnavailableError
+    try:
+        venv, vec_used = make_vec(env_id, kwargs, n_envs, seed, vec)
+    except BackendUnavailableError as exc:
+        raise InputError("model", str(exc)) from None
     hp = hyperparameters(algo, timesteps, int(n_envs))
     cls = PPO if algo == "ppo" else SAC
     agent = cls("MlpPolicy", venv, seed=int(seed), verbose=0, tensorboard_log=str(out / "tb"), device="cpu", **hp)

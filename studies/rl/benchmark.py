@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from cage_env.errors import InputError
+from studies.search.benchmark import calls_to, censored_mean
 
 SEARCHES = ("random", "tpe", "nsga2")
 POLICIES = ("ppo", "sac")
@@ -45,7 +46,7 @@ def train_job(family, algo, seed, timesteps, out, model):
     d = _policy_dir(Path(out), algo, seed)
     if (d / "config.json").is_file():
         cfg = json.loads((d / "config.json").read_text())
-        if cfg.get("timesteps") == int(timesteps):
+        if cfg.get("timesteps") == int(timesteps) and cfg.get("family") == family:
             return cfg
     return train(family, algo, int(timesteps), d, backend="surrogate", model=model, seed=int(seed))
 
@@ -56,9 +57,15 @@ def trace_job(family, method, ci, cond, seed, budget, duration, settle, out):
     pin_threads()
     out = Path(out)
     f = out / "traces" / f"{method}-c{ci}-s{seed}.json"
+    policy_steps = None
+    if method in POLICIES:
+        policy_steps = json.loads((_policy_dir(out, method, seed) / "config.json").read_text())["timesteps"]
     if f.is_file():
         d = json.loads(f.read_text())
-        if d.get("budget") == budget and d.get("duration") == duration:
+        same = (d.get("budget") == budget and d.get("duration") == duration and d.get("condition") == cond
+                and d.get("family", family) == family and d.get("settle", settle) == settle
+                and d.get("policy_timesteps", policy_steps) == policy_steps)
+        if same:
             return d
     t0 = time.perf_counter()
     if method in SEARCHES:
@@ -68,7 +75,8 @@ def trace_job(family, method, ci, cond, seed, budget, duration, settle, out):
         from .evaluate import policy_trace
         policy, cfg = load_policy(_policy_dir(out, method, seed))
         trace = policy_trace(policy, cfg, cond, budget, backend="sim", duration=duration, settle=settle, seed=seed)
-    d = {"method": method, "condition": cond, "seed": seed, "budget": budget, "duration": duration,
+    d = {"method": method, "family": family, "condition": cond, "seed": seed, "budget": budget,
+         "duration": duration, "settle": settle, "policy_timesteps": policy_steps,
          "trace": trace, "wall_s": time.perf_counter() - t0}
     f.parent.mkdir(parents=True, exist_ok=True)
     tmp = f.with_suffix(".tmp")
@@ -119,16 +127,13 @@ def summarise(family: str, traces: dict, conditions: list, seeds: int, budget: i
                 continue
             bs = [hist[k]["best_scalar"][-1] if hist[k]["best_scalar"] else math.inf for k in keys]
             hv = [hist[k]["hypervolume"][-1] if hist[k]["hypervolume"] else 0.0 for k in keys]
-            calls = []
-            for k in keys:
-                target = TARGET_FRACTION * best_hv[k[1]]
-                c = next((i + 1 for i, h in enumerate(hist[k]["hypervolume"]) if h >= target and target > 0), None)
-                calls.append(c if c is not None else budget + 1)      # not reached: counted as budget + 1
+            calls = [calls_to(hist[k]["hypervolume"], TARGET_FRACTION * best_hv[k[1]]) for k in keys]
             per_seed_best.append(float(np.mean(bs)))
             per_seed_hv.append(float(np.mean(hv)))
-            per_seed_calls.append(float(np.mean(calls)))
+            per_seed_calls.append(censored_mean(calls, budget))
         for ci in range(len(conditions)):
             keys = [(m, ci, s) for s in range(seeds) if (m, ci, s) in hist]
+            keys = [k for k in keys if hist[k]["best_scalar"]]
             if keys:
                 per_cond.append({"condition": conditions[ci],
                                  "best_scalar_mean": float(np.mean([hist[k]["best_scalar"][-1] for k in keys])),
@@ -212,11 +217,19 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise InputError("methods", f"unknown {bad[0]!r}; allowed {', '.join(METHODS)}")
+    if not methods or len(set(methods)) != len(methods):
+        raise InputError("methods", f"give each method once, at least one of {', '.join(METHODS)}")
+    if not 1 <= int(parallel) <= 64:
+        raise InputError("parallel", f"expected 1 to 64 processes, got {parallel}")
+    if conditions is not None and len(set(conditions)) != len(conditions):
+        raise InputError("conditions", "give each condition index once")
     if not (math.isfinite(duration) and duration > 0):
         raise InputError("duration", f"expected a positive time (s), got {duration}")
     if settle is None:
         settle = round(duration / 3.0, 9)      # the environments' default: a third of the run
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError("out", f"{out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     conds = reference_conditions(family)
     idx = list(range(len(conds))) if conditions is None else list(conditions)

@@ -48,6 +48,8 @@ class Scorer:
     def scalar(self, rec: dict) -> float:
         from cage_env.envs.common import normalised_objectives
         m = rec["metrics"]
+        if rec.get("status", "ok") != "ok":          # a failed run's partial metrics score nothing
+            return math.inf
         if any(k not in m or m[k] is None or not math.isfinite(m[k]) for k in self.norm.keys):
             return math.inf
         obj = normalised_objectives(m, self.clearance(rec["design"]), self.allowable, self.wear_ref)
@@ -55,6 +57,8 @@ class Scorer:
 
     def point(self, rec: dict):
         m = rec["metrics"]
+        if rec.get("status", "ok") != "ok":
+            return None
         if any(k not in m or m[k] is None or not math.isfinite(m[k]) for k in self.norm.keys):
             return None
         return self.norm.normalise(self.norm.values(m))
@@ -87,8 +91,13 @@ def policy_trace(policy, cfg: dict, condition: dict, budget: int, *, backend: st
         kw["model_path"] = model
     else:
         raise InputError("backend", f"unknown {backend!r}; allowed sim, surrogate")
-    env = gym.make(cfg["env_id"], **kw)
+    from cage_env.envs import BackendUnavailableError
+    try:
+        env = gym.make(cfg["env_id"], **kw)
+    except BackendUnavailableError as exc:
+        raise InputError("model", str(exc)) from None
     u = env.unwrapped
+    policy.set_random_seed(int(seed))        # the sampled episodes draw from torch's generator
     trace: list[dict] = []
     seen: set = set()
 

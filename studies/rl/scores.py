@@ -15,7 +15,12 @@ import numpy as np
 def episode_scores(env_id: str, act, conditions, episodes: int, model=None) -> dict:
     import gymnasium as gym
     import cage_env.envs  # noqa: F401
-    env = gym.make(env_id, mode="refine", max_steps=10, backend="surrogate", model_path=model)
+    from cage_env.envs import BackendUnavailableError
+    from cage_env.errors import InputError
+    try:
+        env = gym.make(env_id, mode="refine", max_steps=10, backend="surrogate", model_path=model)
+    except BackendUnavailableError as exc:
+        raise InputError("model", str(exc)) from None
     returns, bests = [], []
     for c in conditions:
         for ep in range(int(episodes)):
@@ -46,6 +51,9 @@ def reference_scores(family: str, policies: dict, episodes: int = 5, model=None)
            "random": episode_scores(env_id, lambda env, obs: env.action_space.sample(), conds, episodes, model)}
     for name, path in policies.items():
         policy, cfg = load_policy(path)
+        if cfg["env_id"] != env_id:
+            from cage_env.errors import InputError
+            raise InputError("policy", f"{path} was trained on {cfg['env_id']}, not {env_id}")
         out[name] = episode_scores(env_id, lambda env, obs, p=policy: p.predict(obs, deterministic=True)[0],
                                    conds, episodes, model)
         out[name]["timesteps"] = cfg["timesteps"]

@@ -21,7 +21,11 @@ One round (repeated until ``--trials`` simulator calls are spent):
 4. **Verify** the batch on the simulator: the designs are enqueued into the study
    (``study.enqueue_trial``) and run as ordinary ``sim`` trials (with ``--workers`` processes),
    so the study holds only simulator results, its hypervolume is measured in simulator calls,
-   and an interrupted loop resumes from the storage like any search.
+   and an interrupted loop resumes from the storage like any search (picks still waiting
+   from an interrupted round are verified first).
+
+Failed runs are not fed to the correction (they have no objective values): the loop does
+not learn to avoid a region where the simulator fails.
 
 The study is the data: a rerun reads every finished simulator trial back, refits the
 correction and goes on.
@@ -41,7 +45,7 @@ DEFAULT_BATCH = 8
 DEFAULT_POOL = 2000
 KAPPA = 1.0
 # Candidate front subsample: the greedy hypervolume picks cost one exact HV each.
-MAX_FRONT = 200
+MAX_FRONT = 100
 
 
 def prior_model(cfg):
@@ -159,9 +163,9 @@ def select_batch(lcb: np.ndarray, front: np.ndarray, k: int, reference) -> list[
             g = hypervolume(np.vstack([cur, lcb[i:i + 1]]), ref) - hv0
             if g > gain:
                 best, gain = int(i), g
-        if best < 0:                         # nothing improves: the most distant design
+        if best < 0:                         # nothing improves: the most distant optimistic design
             others = cur if len(cur) else lcb[:0]
-            rest = [i for i in range(len(lcb)) if i not in picked]
+            rest = [int(i) for i in cand if i not in picked] or [i for i in range(len(lcb)) if i not in picked]
             if not rest:
                 break
             if len(others) == 0:
@@ -183,12 +187,18 @@ def simulated(study, space, norm):
         if t.state == TrialState.COMPLETE and t.user_attrs.get("feasible", True) and t.values:
             params.append(dict(t.params))
             vals.append(norm.normalise(t.values))
-        if t.state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.WAITING, TrialState.RUNNING) and t.params:
+        interrupted = t.state == TrialState.FAIL and "interrupted" in str(t.user_attrs.get("fail_reason", ""))
+        if t.params and not interrupted and t.state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING):
             try:
                 keys.add(design_key(space, t.params))
             except (KeyError, InputError):
                 pass
     return params, np.array(vals).reshape(-1, len(norm.keys)), keys
+
+
+def waiting_trials(study) -> list:
+    from optuna.trial import TrialState
+    return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.WAITING]
 
 
 def sim_calls(study) -> int:
@@ -222,12 +232,22 @@ def run_assisted(cfg, n_calls: int, workers: int = 1, progress: bool = False, ba
         from tqdm import tqdm
         bar = tqdm(total=int(n_calls), desc=f"assisted {cfg.study_name}", unit="sim", file=sys.stderr,
                    dynamic_ncols=True)
-    seed = 0 if cfg.seed is None else int(cfg.seed)
+    entropy = np.random.SeedSequence().entropy if cfg.seed is None else int(cfg.seed)
     try:
         while done < n_calls:
             study = open_study(cfg).study
+            waiting = waiting_trials(study)
+            if waiting:                      # picks of an interrupted round: verify them first
+                k = min(len(waiting), n_calls - done)
+                got = run_search(sim_cfg, k, workers=workers, progress=False)
+                for key in ("ok", "infeasible", "failed"):
+                    counts[key] += got[key]
+                done += k
+                if bar is not None:
+                    bar.update(k)
+                continue
             params, vals, seen = simulated(study, s.space, s.normaliser)
-            rng = np.random.default_rng([seed, len(seen)])
+            rng = np.random.default_rng([entropy, len(seen)])
             cands = []
             for p in sample_params(s.space, rng, pool):
                 if s.space.check(s.space.design(p)).feasible and design_key(s.space, p) not in seen:

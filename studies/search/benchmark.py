@@ -8,7 +8,8 @@ Each (method, seed) is one study in its own journal file under DIR, run until it
 do). A rerun resumes every study where it stopped. The hypervolume after each call is that of
 the feasible simulated designs so far, on the normalised objectives of `objectives.py`
 against the reference point 1. "Calls to 95 %" is the first call at which a run reaches 95 %
-of the best hypervolume any run of any method found.
+of the best hypervolume any run of any method found; a run that never reaches it counts as
+budget + 1 in the mean.
 """
 from __future__ import annotations
 
@@ -84,10 +85,19 @@ def history(study, norm, budget: int) -> list[float]:
 
 
 def calls_to(hist, target: float):
+    """First call (1-based) at which `hist` reaches `target`; None when it never does or when
+    there is no target (a best hypervolume of 0: nothing beat the reference point)."""
+    if not target > 0.0:
+        return None
     for i, h in enumerate(hist):
         if h >= target:
             return i + 1
     return None
+
+
+def censored_mean(calls, budget: int):
+    """Mean calls to the target with a run that never reached it counted as budget + 1."""
+    return float(np.mean([budget + 1 if c is None else c for c in calls])) if calls else None
 
 
 def summarise(results: dict, budget: int) -> dict:
@@ -102,14 +112,14 @@ def summarise(results: dict, budget: int) -> dict:
         reached = [c for c in calls if c is not None]
         methods[m] = {
             "final_hypervolume_mean": float(np.mean(fin)), "final_hypervolume_std": float(np.std(fin)),
-            "calls_to_95pct": calls, "calls_to_95pct_mean": float(np.mean(reached)) if reached else None,
+            "calls_to_95pct": calls, "calls_to_95pct_mean": censored_mean(calls, budget),
             "runs_reaching_95pct": len(reached), "runs": len(runs),
             "wall_s_mean": float(np.mean([r["wall_s"] for r in runs])),
             "histories": [r["history"] for r in runs],
         }
     goal = None
     a, n = methods.get("assisted"), methods.get("nsga2")
-    if a and n and a["calls_to_95pct_mean"] and n["calls_to_95pct_mean"]:
+    if a and n and a["runs_reaching_95pct"] and n["calls_to_95pct_mean"]:
         goal = {"assisted_calls": a["calls_to_95pct_mean"], "nsga2_calls": n["calls_to_95pct_mean"],
                 "ratio": a["calls_to_95pct_mean"] / n["calls_to_95pct_mean"],
                 "met": a["calls_to_95pct_mean"] <= n["calls_to_95pct_mean"] / 5.0}
@@ -118,7 +128,8 @@ def summarise(results: dict, budget: int) -> dict:
 
 
 def markdown(summary: dict) -> str:
-    lines = ["| method | final hypervolume (mean ± std) | calls to 95 % of best (mean; runs reaching) | wall per run (s) |",
+    lines = ["| method | final hypervolume (mean ± std) | calls to 95 % of best (mean, not reached = budget + 1; "
+             "runs reaching) | wall per run (s) |",
              "|---|---|---|---|"]
     for m, r in summary["methods"].items():
         c = "—" if r["calls_to_95pct_mean"] is None else f"{r['calls_to_95pct_mean']:.0f}"
@@ -165,16 +176,25 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
     from cage_env.simulate import warm_up
     from cage_env.workers import single_threaded_children
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError("out", f"{out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     if not 1 <= int(budget) <= 100000:
         raise InputError("budget", f"expected 1 to 100000 simulator calls, got {budget}")
     if not 1 <= int(seeds) <= 100:
         raise InputError("seeds", f"expected 1 to 100 seeds, got {seeds}")
+    if len(set(methods)) != len(methods) or not methods:
+        raise InputError("methods", f"give each method once, at least one of {', '.join(METHODS)}")
+    if not 1 <= int(parallel) <= 64:
+        raise InputError("parallel", f"expected 1 to 64 processes, got {parallel}")
     jobs = [(m, s) for s in range(int(seeds)) for m in methods]
     cfgs = {(m, s): job_config(m, s, out, fa=fa, fr=fr, rpm=rpm, duration=duration, settle=settle, model=model)
             for m, s in jobs}
     for c in cfgs.values():
         c.validate()
+    if "assisted" in methods:                  # a missing model is exit 2 here, not a broken pool
+        from .assisted import prior_model
+        prior_model(cfgs[("assisted", 0)])
     warm_up()
     results = {m: [None] * int(seeds) for m in methods}
     bar = None

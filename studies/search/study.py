@@ -288,6 +288,13 @@ def _set_constraint(trial, value: float) -> None:
         trial.set_constraint("feasibility", float(value))
 
 
+DESIGN_FIELDS = ("layout", "pocket_clearance", "guide_clearance", "crown", "design")
+
+
+def _is_design_error(exc: InputError) -> bool:
+    return any(exc.field == f or exc.field.startswith(f + ".") for f in DESIGN_FIELDS)
+
+
 def _one_trial(trial, study, space, norm, backend, condition, worker) -> str:
     from optuna.trial import TrialState
     design = space.suggest(trial)
@@ -301,17 +308,27 @@ def _one_trial(trial, study, space, norm, backend, condition, worker) -> str:
         study.tell(trial, norm.penalty())
         return "infeasible"
     trial.set_user_attr("feasible", True)
-    _set_constraint(trial, 0.0)
     t0 = time.perf_counter()
     try:
         metrics = backend.evaluate(design, condition)
         reason = finite_metrics(metrics, norm.keys)
     except EvaluationFailed as exc:
         metrics, reason = None, exc.reason
-    except (InputError, KeyboardInterrupt):
+    except InputError as exc:
+        if not _is_design_error(exc):
+            raise
+        # the simulator's geometry refused a design the space's fast check let through
+        # (a crown whose claws fall apart): infeasible, not a failed run and not a stop
+        trial.set_user_attr("feasible", False)
+        trial.set_user_attr("infeasible_reason", str(exc))
+        _set_constraint(trial, 1.0)
+        study.tell(trial, norm.penalty())
+        return "infeasible"
+    except KeyboardInterrupt:
         raise
     except Exception as exc:  # noqa: BLE001 - a crash of one run is that trial's failure
         metrics, reason = None, f"{type(exc).__name__}: {exc}"
+    _set_constraint(trial, 0.0)      # set once, after the run: Optuna keeps a constraint's first value
     trial.set_user_attr("wall_s", time.perf_counter() - t0)
     meta = getattr(backend, "last_meta", None)
     if meta:
