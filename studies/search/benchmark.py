@@ -13,6 +13,7 @@ budget + 1 in the mean.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -114,7 +115,7 @@ def summarise(results: dict, budget: int) -> dict:
             "final_hypervolume_mean": float(np.mean(fin)), "final_hypervolume_std": float(np.std(fin)),
             "calls_to_95pct": calls, "calls_to_95pct_mean": censored_mean(calls, budget),
             "runs_reaching_95pct": len(reached), "runs": len(runs),
-            "wall_s_mean": float(np.mean([r["wall_s"] for r in runs])),
+            "wall_s_mean": _mean_or_none([r["wall_s"] for r in runs if r["wall_s"] is not None]),
             "histories": [r["history"] for r in runs],
         }
     goal = None
@@ -127,6 +128,10 @@ def summarise(results: dict, budget: int) -> dict:
             "goal_assisted_vs_nsga2": goal}
 
 
+def _mean_or_none(x):
+    return float(np.mean(x)) if x else None
+
+
 def markdown(summary: dict) -> str:
     lines = ["| method | final hypervolume (mean ± std) | calls to 95 % of best (mean, not reached = budget + 1; "
              "runs reaching) | wall per run (s) |",
@@ -134,7 +139,8 @@ def markdown(summary: dict) -> str:
     for m, r in summary["methods"].items():
         c = "—" if r["calls_to_95pct_mean"] is None else f"{r['calls_to_95pct_mean']:.0f}"
         lines.append(f"| {m} | {r['final_hypervolume_mean']:.4f} ± {r['final_hypervolume_std']:.4f} | "
-                     f"{c} ({r['runs_reaching_95pct']}/{r['runs']}) | {r['wall_s_mean']:.0f} |")
+                     f"{c} ({r['runs_reaching_95pct']}/{r['runs']}) | "
+                     f"{'—' if r['wall_s_mean'] is None else format(r['wall_s_mean'], '.0f')} |")
     g = summary.get("goal_assisted_vs_nsga2")
     if g:
         lines.append("")
@@ -167,9 +173,19 @@ def plot(summary: dict, path) -> None:
     plt.close(fig)
 
 
+def report_job(cfg_dict: dict, budget: int) -> dict | None:
+    """The history of a study as far as it got (None when it has no journal yet)."""
+    from .study import SearchConfig, open_study
+    cfg = SearchConfig(**cfg_dict)
+    if not Path(cfg.storage).is_file():
+        return None
+    s = open_study(cfg)
+    return {"study": cfg.study_name, "history": history(s.study, s.normaliser, budget), "wall_s": None}
+
+
 def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, duration: float = 0.1,
                   settle=None, fa=50.0, fr=100.0, rpm=3000.0, parallel: int = 2, model=None,
-                  progress: bool = True) -> dict:
+                  progress: bool = True, report_only: bool = False) -> dict:
     import concurrent.futures as cf
     import multiprocessing as mp
     from dataclasses import asdict
@@ -195,8 +211,12 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
     if "assisted" in methods:                  # a missing model is exit 2 here, not a broken pool
         from .assisted import prior_model
         prior_model(cfgs[("assisted", 0)])
-    warm_up()
     results = {m: [None] * int(seeds) for m in methods}
+    if report_only:
+        for j in jobs:
+            results[j[0]][j[1]] = report_job(dataclasses.asdict(cfgs[j]), int(budget))
+        return _finish(out, results, budget, fa, fr, rpm, duration, settle, seeds, partial=True)
+    warm_up()
     bar = None
     if progress:
         from tqdm import tqdm
@@ -211,9 +231,17 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
                     bar.update(1)
     if bar is not None:
         bar.close()
+    return _finish(out, results, budget, fa, fr, rpm, duration, settle, seeds)
+
+
+def _finish(out, results, budget, fa, fr, rpm, duration, settle, seeds, partial: bool = False) -> dict:
+    results = {m: [r for r in runs if r is not None and r["history"]] for m, runs in results.items()}
+    results = {m: runs for m, runs in results.items() if runs}
     summary = summarise(results, int(budget))
+    short = {m: [len(r["history"]) for r in runs if len(r["history"]) < budget] for m, runs in results.items()}
     summary.update(condition={"fa": fa, "fr": fr, "rpm": rpm}, duration_s=duration, settle_s=settle,
-                   seeds=int(seeds), layout_space="periodic", bearing="7005C")
+                   seeds=int(seeds), layout_space="periodic", bearing="7005C", partial=partial,
+                   unfinished_runs={m: v for m, v in short.items() if v})
     (out / "benchmark.json").write_text(json.dumps(summary, indent=1))
     (out / "benchmark.md").write_text(markdown(summary) + "\n")
     plot(summary, out / "hypervolume_vs_calls.png")
@@ -234,6 +262,8 @@ def register(sub) -> None:
     s.add_argument("--model", default=None, help="prior surrogate of the assisted method (default: shipped)")
     s.add_argument("--parallel", type=int, default=2, help="runs at once (processes)")
     s.add_argument("--out", default="runs/search_benchmark")
+    s.add_argument("--report-only", action="store_true",
+                   help="summarise the studies in --out as far as they got, running nothing")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_cmd)
 
@@ -249,7 +279,8 @@ def _cmd(args) -> None:
         if not math.isfinite(v):
             raise InputError(name, f"expected a finite number, got {v}")
     summary = run_benchmark(args.out, methods, args.seeds, args.budget, args.duration, args.settle,
-                            args.fa, args.fr, args.rpm, args.parallel, args.model, progress=not args.json)
+                            args.fa, args.fr, args.rpm, args.parallel, args.model, progress=not args.json,
+                            report_only=args.report_only)
     if args.json:
         emit_json({k: v for k, v in summary.items()})
     else:
