@@ -13,8 +13,8 @@ Reference cases (DESIGN.md / issue 5):
   crown simulator raises InputError "... not available ...").
 
 Per-evaluation kernel times (numba and NumPy right-hand sides) are CPU time of
-the timing thread (`time.thread_time`), which other processes on a shared
-machine do not inflate; run times (`*_wall_s_per_sim_s`, worker scaling, JIT)
+this process (`time.process_time`), which other processes on a shared machine
+do not inflate; run times (`*_wall_s_per_sim_s`, worker scaling, JIT)
 are wall-clock and as noisy as the load (recorded in `machine.loadavg`);
 `window_cpu_s_per_sim_s` is the integration's CPU time beside its wall time.
 """
@@ -198,8 +198,8 @@ def _rhs_case(model, y, vimp):
 def time_rhs_many(cases, repeats: int, target_s: float) -> list[dict]:
     """µs per numba RHS evaluation for each (model, y, vimp) in `cases`: `repeats` rounds, each
     timing one block of n calls per case from compiled code (`kernels.rhs_loop`), n chosen so a
-    case's blocks take about `target_s` in all. CPU time of this thread (`time.thread_time`), so
-    that other processes on a shared machine do not inflate it. Interleaving the cases round by round spreads a
+    case's blocks take about `target_s` in all. CPU time of this process (`time.process_time`: every thread of it,
+    so a BLAS helper thread of the NumPy reference is counted; other processes are not). Interleaving the cases round by round spreads a
     shared machine's load bursts over all of them instead of hitting one. Median, IQR, min."""
     from .kernels import rhs_loop
     prepared = []
@@ -208,9 +208,9 @@ def time_rhs_many(cases, repeats: int, target_s: float) -> list[dict]:
         rhs_loop(1, 0.0, *a)                      # compile (first case only) / warm
         n = 1
         while True:
-            t0 = time.thread_time()
+            t0 = time.process_time()
             rhs_loop(n, 0.0, *a)
-            dt = time.thread_time() - t0
+            dt = time.process_time() - t0
             if dt > 0.005 or n >= 1 << 20:
                 break
             n *= 4
@@ -218,9 +218,9 @@ def time_rhs_many(cases, repeats: int, target_s: float) -> list[dict]:
     samples = [[] for _ in prepared]
     for _ in range(repeats):
         for i, (a, nb_) in enumerate(prepared):
-            t0 = time.thread_time()
+            t0 = time.process_time()
             rhs_loop(nb_, 0.0, *a)
-            samples[i].append((time.thread_time() - t0) / nb_ * 1e6)
+            samples[i].append((time.process_time() - t0) / nb_ * 1e6)
     out = []
     for (a, nb_), smp in zip(prepared, samples):
         med, iqr, mn = _median_spread(smp)
@@ -239,9 +239,9 @@ def _time_numpy_us(model, y, vimp, repeats):
     rhs_numpy(0.0, y, *args, vimp)
     samples = []
     for _ in range(repeats):
-        t0 = time.thread_time()
+        t0 = time.process_time()
         rhs_numpy(0.0, y, *args, vimp)
-        samples.append((time.thread_time() - t0) * 1e6)
+        samples.append((time.process_time() - t0) * 1e6)
     med, iqr, mn = _median_spread(samples)
     return {"us": med, "iqr_us": iqr, "min_us": mn, "calls": repeats}
 
