@@ -203,7 +203,7 @@ def plot(result: dict, traces: dict, family: str, path) -> None:
 
 def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int = 100_000, duration: float = 0.1,
                   settle=None, methods=METHODS, parallel: int = 2, model=None, conditions=None,
-                  progress: bool = True) -> dict:
+                  progress: bool = True, report_only: bool = False) -> dict:
     import concurrent.futures as cf
     import multiprocessing as mp
     from cage_env.simulate import warm_up
@@ -236,12 +236,14 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
     for i in idx:
         if not 0 <= i < len(conds):
             raise InputError("conditions", f"index {i} outside 0..{len(conds) - 1}")
-    warm_up()
-    ctx = mp.get_context("spawn")
     algos = [m for m in methods if m in POLICIES]
     training = {}
     t_jobs = [(a, s) for s in range(seeds) for a in algos]
     jobs = [(m, ci, s) for s in range(seeds) for ci in idx for m in methods]
+    if report_only:
+        return _report(family, out, budget, seeds, timesteps, duration, settle, conds, idx, t_jobs, jobs)
+    warm_up()
+    ctx = mp.get_context("spawn")
     bar = None
     if progress:
         from tqdm import tqdm
@@ -263,6 +265,28 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
                     bar.update(1)
     if bar is not None:
         bar.close()
+    return _finish(family, out, budget, seeds, timesteps, duration, settle, conds, idx, training, traces)
+
+
+def _report(family, out, budget, seeds, timesteps, duration, settle, conds, idx, t_jobs, jobs) -> dict:
+    """The summary of the policies and traces already in DIR (nothing is run)."""
+    training, traces = {}, {}
+    for a, s in t_jobs:
+        f = _policy_dir(out, a, s) / "config.json"
+        if f.is_file():
+            training.setdefault(a, []).append(json.loads(f.read_text()))
+    for m, ci, s in jobs:
+        f = out / "traces" / f"{m}-c{ci}-s{s}.json"
+        if f.is_file():
+            d = json.loads(f.read_text())
+            if d.get("budget") == budget and d.get("duration") == duration:
+                traces[(m, ci, s)] = d
+    result = _finish(family, out, budget, seeds, timesteps, duration, settle, conds, idx, training, traces)
+    result["missing_traces"] = len(jobs) - len(traces)
+    return result
+
+
+def _finish(family, out, budget, seeds, timesteps, duration, settle, conds, idx, training, traces) -> dict:
     # summarise over the selected conditions only, indexed 0..len(idx)-1
     remap = {ci: j for j, ci in enumerate(idx)}
     tr = {(m, remap[ci], s): v for (m, ci, s), v in traces.items()}
@@ -271,7 +295,7 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
               "settle_s": settle, "conditions": [conds[i] for i in idx], "methods": summary["methods"],
               "best_hypervolume_per_condition": summary["best_hypervolume_per_condition"],
               "training": {a: {"timesteps": int(timesteps), "backend": "surrogate",
-                               "wall_s_mean": float(np.mean([c["wall_s"] for c in cs])),
+                               "wall_s_mean": float(np.mean([c["wall_s"] for c in cs])), "seeds": len(cs),
                                "steps_per_s_mean": float(np.mean([c["steps_per_s"] or 0 for c in cs]))}
                            for a, cs in training.items()}}
     (out / "benchmark.json").write_text(json.dumps(result, indent=1))

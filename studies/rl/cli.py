@@ -59,6 +59,8 @@ def register(sub) -> None:
     b.add_argument("--model", default=None, help="surrogate the policies train on (default: shipped)")
     b.add_argument("--parallel", type=int, default=2, help="jobs at once (processes)")
     b.add_argument("--out", required=True)
+    b.add_argument("--report-only", action="store_true",
+                   help="summarise the policies and traces already in --out, running nothing")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_cmd_benchmark)
 
@@ -138,7 +140,7 @@ def _cmd_benchmark(args) -> None:
             raise InputError("conditions", f"expected comma-separated indices, got {args.conditions!r}") from None
     r = run_benchmark(args.family, args.budget, args.seeds, args.out, timesteps=args.timesteps,
                       duration=args.duration, methods=methods, parallel=args.parallel, model=args.model,
-                      conditions=conds, progress=not args.json)
+                      conditions=conds, progress=not args.json, report_only=args.report_only)
     if args.json:
         emit_json(r)
     else:
