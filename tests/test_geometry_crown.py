@@ -7,7 +7,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -169,13 +168,12 @@ def test_stl_export_is_watertight(cal, tmp_path):
     assert m.bounds[0][0] == pytest.approx(0.0, abs=1e-4) and m.bounds[1][0] == pytest.approx(10.37, abs=1e-4)
 
 
-def test_cache_and_speed(b6207):
+def test_geometry_is_cached_per_design(b6207):
+    # speed is the benchmark suite's business (brief: no timed unit tests); the cache is not
     d = CrownDesign(R=5.55, H=1.95, L=2.45, Rz=8.15)       # a design no other test builds
-    t0 = time.perf_counter()
     g = crown.crown_geometry(b6207, d)
-    first = time.perf_counter() - t0
-    assert first < 2.5          # < 1 s on an idle core; generous for shared CI machines
     assert crown.crown_geometry(b6207, CrownDesign(R=5.55 + 1e-12, H=1.95, L=2.45, Rz=8.15)) is g
+    assert crown.crown_geometry(b6207, CrownDesign(R=5.56, H=1.95, L=2.45, Rz=8.15)) is not g
 
 
 def test_to_json_and_table(cal):

@@ -11,7 +11,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -214,18 +213,19 @@ def test_refinement_and_independent_integrator(b7005):
     np.testing.assert_allclose(m64.inertia, 1200 * props["inertia"], rtol=1e-7, atol=1e-9 * m64.inertia[2, 2])
 
 
-def test_cache_and_timing(b7005):
-    # new geometries (clearances no other test uses) must each take < 0.2 s
-    times = []
-    for cp in (0.111, 0.112, 0.113):
-        t = time.perf_counter()
-        window_geometry(b7005, WindowDesign("circle-rectangle", pocket_clearance=cp))
-        times.append(time.perf_counter() - t)
-    assert min(times) < 0.2, times
-    t = time.perf_counter()
-    for _ in range(20):
-        window_geometry(b7005, WindowDesign("circle-rectangle", pocket_clearance=0.111))
-    assert (time.perf_counter() - t) / 20 < 0.01           # cached: bar widths only
+def test_solid_is_built_once_per_design(b7005):
+    # speed belongs to the benchmark suite (brief: no timed unit tests); what is tested here is
+    # that a repeated design reuses its CSG solid and a feasibility check builds none
+    from cage_env.geometry.window import _solid_properties
+    d = WindowDesign("circle-rectangle", pocket_clearance=0.111)     # clearance no other test uses
+    before = _solid_properties.cache_info()
+    g1 = window_geometry(b7005, d)
+    g2 = window_geometry(b7005, d)
+    after = _solid_properties.cache_info()
+    assert after.misses == before.misses + 1 and after.hits == before.hits + 1
+    assert g1.mass == g2.mass and np.isfinite(g1.mass)
+    g3 = window_geometry(b7005, WindowDesign("circle-rectangle", pocket_clearance=0.112), mass_properties=False)
+    assert _solid_properties.cache_info().misses == after.misses and np.isnan(g3.mass) and g3.feasible
 
 
 def test_json_units(b7005):

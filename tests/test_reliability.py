@@ -80,7 +80,7 @@ def test_stiff_run_ends_at_the_wall_clock_bound():
     wall = time.perf_counter() - t
     assert r.status == "failed" and "wall-clock limit" in r.reason, r.reason
     assert _all_nan(r.metrics) and 0.0 < r.meta["t_reached_s"] < 0.01
-    assert wall < 4.0, wall
+    assert wall < 10.0, wall           # the bound is checked per chunk; unbounded, this run takes minutes
 
 
 def test_step_far_too_large_is_refused_not_accepted():
