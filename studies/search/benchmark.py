@@ -235,10 +235,12 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
 
 
 def _finish(out, results, budget, fa, fr, rpm, duration, settle, seeds, partial: bool = False) -> dict:
-    results = {m: [r for r in runs if r is not None and r["history"]] for m, runs in results.items()}
+    # a run stopped before its budget is listed, not averaged (its last value is at fewer calls)
+    short = {m: [len(r["history"]) for r in runs if r is not None and len(r["history"]) < budget]
+             for m, runs in results.items()}
+    results = {m: [r for r in runs if r is not None and len(r["history"]) >= budget] for m, runs in results.items()}
     results = {m: runs for m, runs in results.items() if runs}
     summary = summarise(results, int(budget))
-    short = {m: [len(r["history"]) for r in runs if len(r["history"]) < budget] for m, runs in results.items()}
     summary.update(condition={"fa": fa, "fr": fr, "rpm": rpm}, duration_s=duration, settle_s=settle,
                    seeds=int(seeds), layout_space="periodic", bearing="7005C", partial=partial,
                    unfinished_runs={m: v for m, v in short.items() if v})
