@@ -232,7 +232,7 @@ def test_human_table_and_workers(tmp_path):
     (["--fa", "50", "--fr", "100", "--rpm", "3000", "--objectives", "whirl,noise"], "objectives"),
     (["--fa", "50", "--fr", "100", "--rpm", "3000", "--duration", "0.05", "--settle", "0.1"], "settle"),
     (["--fa", "50", "--fr", "100", "--rpm", "3000", "--bearing", "9999X"], "bearing"),
-    (["--fa", "50", "--fr", "100", "--rpm", "3000", "--backend", "surrogate"], "surrogate backend needs a trained model"),
+    (["--fa", "50", "--fr", "100", "--rpm", "3000", "--backend", "surrogate", "--model", "no-such-model"], "model: no-such-model"),
     (["--fa", "50", "--fr", "100", "--rpm", "3000", "--family", "crown", "--bearing", "7005C"], "family"),
     (["--fa", "50", "--fr", "100", "--rpm", "3000", "--sampler", "cmaes"], "--sampler"),
     (["--fa", "50", "--fr", "100", "--rpm", "nan"], "rpm"),

@@ -120,3 +120,9 @@ def test_input_error_survives_a_process_boundary():
     import pickle
     e = pickle.loads(pickle.dumps(InputError("fa", "expected 0 to 500 N")))
     assert e.field == "fa" and str(e) == "fa: expected 0 to 500 N"
+
+
+def test_surrogate_backend_defaults_to_the_shipped_model(tmp_path):
+    c = cfg(tmp_path, backend="surrogate", study_name="s", storage=str(tmp_path / "s.journal"))
+    got = run_search(c, 4)
+    assert got["ok"] + got["infeasible"] == 4 and got["failed"] == 0
