@@ -33,13 +33,14 @@ def add_condition_flags(p, rpm_default=3000.0):
     p.add_argument("--rpm", type=float, default=rpm_default, help="inner-ring speed (r/min)")
 
 
-def add_design_flags(p):
+def add_design_flags(p, seed: bool = True):
     p.add_argument("--bearing", default="7005C", help="catalogue name (7005C, 6207) or a path to a bearing .toml")
     p.add_argument("--layout", default=None, help="window cage: preset (circle, rectangle, diamond, circle-rectangle, rectangle-diamond) or one letter C/R/D per pocket")
     p.add_argument("--crown", default=None, help="crown cage: R=..,H=..,L=..,Rz=.. (mm)")
     p.add_argument("--pocket-clearance", type=float, default=None, help="Cp = (Dp - Dw)/2 (mm)")
     p.add_argument("--guide-clearance", type=float, default=None, help="window cage: diametral cage-land clearance (mm)")
-    p.add_argument("--seed", type=int, default=0, help="initial cage offset and ball-phase jitter")
+    if seed:      # only where a run is made: geometry has no random input to seed
+        p.add_argument("--seed", type=int, default=0, help="initial cage offset and ball-phase jitter")
 
 
 def design_from_args(args, bearing):
@@ -122,7 +123,7 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
     q.set_defaults(func=_cmd_quasistatic)
 
     g = sub.add_parser("geometry", help="cage geometry and mass properties")
-    add_design_flags(g)
+    add_design_flags(g, seed=False)
     g.add_argument("--save", default=None, help="crown cage: write the solid as STL into this folder")
     g.add_argument("--json", action="store_true")
     g.set_defaults(func=_cmd_geometry)
