@@ -27,8 +27,9 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 
     _nb_config.CACHE_DIR = _cache_dir()
 
-#: LLVM fast-math flags of the contact kernels: reassociation, reciprocals, contraction into
-#: FMA, approximate-function and signed-zero freedom (≈ 20 % less CPU per right-hand side,
-#: `benchmarks/RESULTS.md`). Not "nnan"/"ninf": the integrator's divergence detection needs
-#: NaN and infinity to survive.
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+#: LLVM fast-math flags of the contact kernels: off. Reassociation and FMA contraction made
+#: the kernels ≈ 20 % faster, but then a Dask worker's metrics differed from the same run's in
+#: the test process in the 12th digit (presumably a differently specialised compile, which
+#: fast-math lets round differently), and bit-identical results in any process are a
+#: contract (RELIABILITY.md).
+FASTMATH = False
