@@ -143,7 +143,8 @@ def summarise(family: str, traces: dict, conditions: list, seeds: int, budget: i
                       "evals_to_95pct_mean": _m(per_seed_calls), "evals_to_95pct_std": _s(per_seed_calls),
                       "seeds": len(per_seed_best), "per_condition": per_cond,
                       "wall_s_mean": _m([traces[k]["wall_s"] for k in traces if k[0] == m])}
-    return {"methods": methods, "best_hypervolume_per_condition": [best_hv[i] for i in range(len(conditions))]}
+    return {"methods": methods, "best_hypervolume_per_condition": [best_hv[i] for i in range(len(conditions))],
+            "histories": hist}
 
 
 def _m(x):
@@ -173,15 +174,14 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
-def plot(result: dict, traces: dict, family: str, path) -> None:
+def plot(result: dict, hist: dict, path) -> None:
+    """Best scalar objective and hypervolume against evaluations; `hist`: summarise's histories."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .evaluate import Scorer
-    sc = Scorer(family)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=90)
     for m in result["methods"]:
-        H = [sc.histories(v["trace"]) for k, v in traces.items() if k[0] == m]
+        H = [h for k, h in hist.items() if k[0] == m]
         for ax, key in zip(axes, ("best_scalar", "hypervolume")):
             rows = [h[key] for h in H if h[key]]
             if not rows:
@@ -300,6 +300,6 @@ def _finish(family, out, budget, seeds, timesteps, duration, settle, conds, idx,
                            for a, cs in training.items()}}
     (out / "benchmark.json").write_text(json.dumps(result, indent=1))
     (out / "benchmark.md").write_text(markdown(result) + "\n")
-    plot(result, tr, family, out / "benchmark.png")
+    plot(result, summary["histories"], out / "benchmark.png")
     result["files"] = [str(out / n) for n in ("benchmark.json", "benchmark.md", "benchmark.png")]
     return result

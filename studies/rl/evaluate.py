@@ -45,23 +45,23 @@ class Scorer:
     def clearance(self, design: dict) -> float:
         return float(design["guide_clearance_mm"] if self.family == "window" else design["pocket_clearance_mm"])
 
+    def usable(self, rec: dict) -> bool:
+        """An ok run with every objective finite (a failed run's partial metrics score nothing)."""
+        m = rec["metrics"]
+        return rec.get("status", "ok") == "ok" and all(
+            k in m and m[k] is not None and math.isfinite(m[k]) for k in self.norm.keys)
+
     def scalar(self, rec: dict) -> float:
         from cage_env.envs.common import normalised_objectives
-        m = rec["metrics"]
-        if rec.get("status", "ok") != "ok":          # a failed run's partial metrics score nothing
+        if not self.usable(rec):
             return math.inf
-        if any(k not in m or m[k] is None or not math.isfinite(m[k]) for k in self.norm.keys):
-            return math.inf
-        obj = normalised_objectives(m, self.clearance(rec["design"]), self.allowable, self.wear_ref)
+        obj = normalised_objectives(rec["metrics"], self.clearance(rec["design"]), self.allowable, self.wear_ref)
         return float(np.dot(WEIGHTS, obj))
 
     def point(self, rec: dict):
-        m = rec["metrics"]
-        if rec.get("status", "ok") != "ok":
+        if not self.usable(rec):
             return None
-        if any(k not in m or m[k] is None or not math.isfinite(m[k]) for k in self.norm.keys):
-            return None
-        return self.norm.normalise(self.norm.values(m))
+        return self.norm.normalise(self.norm.values(rec["metrics"]))
 
     def histories(self, trace: list[dict]) -> dict:
         from studies.search.objectives import hypervolume
@@ -134,6 +134,7 @@ def evaluate_policy(path, episodes: int = 1, backend: str = "sim", duration: flo
     """Scalar and per-objective results of a trained policy on the reference conditions: each
     episode is `max_steps` proposals from the initial design; reported per condition are the
     initial design's scalar objective, the best found and the per-objective values of the best."""
+    from cage_env.envs.common import OBJECTIVE_NAMES, normalised_objectives
     from .agents import load_policy
     if not 1 <= int(episodes) <= 1000:
         raise InputError("episodes", f"expected 1 to 1000 episodes, got {episodes}")
@@ -150,7 +151,6 @@ def evaluate_policy(path, episodes: int = 1, backend: str = "sim", duration: flo
         scal = [scorer.scalar(r) for r in tr]
         i = int(np.argmin(scal)) if scal else None
         best = tr[i] if i is not None else None
-        from cage_env.envs.common import normalised_objectives, OBJECTIVE_NAMES
         per = None
         if best is not None and math.isfinite(scal[i]):
             v = normalised_objectives(best["metrics"], scorer.clearance(best["design"]), scorer.allowable,

@@ -248,11 +248,11 @@ def run_assisted(cfg, n_calls: int, workers: int = 1, progress: bool = False, ba
                 continue
             params, vals, seen = simulated(study, s.space, s.normaliser)
             rng = np.random.default_rng([entropy, len(seen)])
-            cands = []
+            uniq = {}                        # feasible, unsimulated, each design once
             for p in sample_params(s.space, rng, pool):
-                if s.space.check(s.space.design(p)).feasible and design_key(s.space, p) not in seen:
-                    cands.append(p)
-            uniq = {design_key(s.space, p): p for p in cands}
+                key = design_key(s.space, p)
+                if key not in seen and key not in uniq and s.space.check(s.space.design(p)).feasible:
+                    uniq[key] = p
             cands = list(uniq.values())
             if not cands:
                 raise InputError("trials", "the assisted loop found no feasible design left to simulate")
