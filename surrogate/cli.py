@@ -26,6 +26,16 @@ def register(sub) -> None:
     i.add_argument("dir")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=_cmd_info)
+    rp = dsub.add_parser("replicate", help="rerun the first N runs with other simulator seeds: the R2 ceiling per metric")
+    rp.add_argument("--data", required=True, help="dataset directory to replicate")
+    rp.add_argument("--out", required=True, help="folder of the replicate datasets (OUT/seed-S)")
+    rp.add_argument("--n", type=int, default=40, help="runs to replicate, first in Sobol order (default 40)")
+    rp.add_argument("--seeds", type=int, nargs="+", default=[1, 2], help="simulator seeds (default 1 2)")
+    rp.add_argument("--workers", type=int, default=1)
+    rp.add_argument("--scheduler", default=None)
+    rp.add_argument("--no-progress", action="store_true")
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(func=_cmd_replicate)
 
     s = sub.add_parser("surrogate", help="train, evaluate, query and refine the surrogate model")
     ssub = s.add_subparsers(dest="surrogate_command", required=True, parser_class=type(s))
@@ -40,6 +50,7 @@ def register(sub) -> None:
     e.add_argument("--data", required=True)
     e.add_argument("--plots", default=None, help="folder of evaluation.json and parity.png (default MODEL/evaluation)")
     e.add_argument("--no-baselines", action="store_true")
+    e.add_argument("--replicates", default=None, help="seed replicates of the data (cage-env dataset replicate --out): adds the R2 ceiling")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_cmd_evaluate)
     p = ssub.add_parser("predict", help="mean and standard deviation of the metrics for one design and condition")
@@ -134,6 +145,20 @@ def _cmd_info(args):
         print(f"  {k:26s} {rg['min']:.4g} .. {rg['max']:.4g} (median {rg['median']:.4g})")
 
 
+def _cmd_replicate(args):
+    from .dataset.replicates import replicate
+    res = replicate(args.data, args.out, n=args.n, seeds=args.seeds, workers=args.workers,
+                    scheduler=args.scheduler, progress=not args.no_progress)
+    if args.json:
+        _emit(res)
+        return
+    print(f"{res['points']} points with {res['seeds_per_point']:.1f} seeds each (dataset {res['dataset_runs']} runs): "
+          f"R2 ceiling = 1 - within-seed variance / dataset variance")
+    for k, v in res["metrics"].items():
+        lg = f"   log scale {v['log']['r2_ceiling']:7.3f}" if "log" in v else ""
+        print(f"  {k:26s} {v['r2_ceiling']:7.3f}{lg}")
+
+
 # --------------------------------------------------------------------------- surrogate
 def _hidden(text):
     from cage_env.errors import InputError
@@ -164,19 +189,23 @@ def _cmd_train(args):
 def _cmd_evaluate(args):
     from .models.evaluate import evaluate
     _load(args.model)
-    res = evaluate(args.model, args.data, plots=args.plots, baselines=not args.no_baselines)
+    res = evaluate(args.model, args.data, plots=args.plots, baselines=not args.no_baselines,
+                   replicates=args.replicates)
     if args.json:
         _emit(res)
         return
     print(f"held-out runs: {res['n_test']} (model {args.model}, data {args.data}); plots {res['plots']}")
     names = list(res["baselines"])
-    print(f"  {'output':26s} {'R2':>7s} {'cov90':>6s} " + " ".join(f"{n[:8]:>8s}" for n in names))
+    ceil = res.get("r2_ceiling", {}).get("outputs", {})
+    print(f"  {'output':26s} {'R2':>7s} {'cov90':>6s} " + " ".join(f"{n[:8]:>8s}" for n in names)
+          + ("  R2 ceiling (seed)" if ceil else ""))
     for k, v in res["outputs"].items():
         if v["r2"] is None:
             print(f"  {k:26s} constant on the training set")
             continue
         bl = " ".join(f"{_num(res['baselines'][n].get(k, {}).get('r2')):>8s}" for n in names)
-        print(f"  {k:26s} {v['r2']:7.3f} {v['coverage90']:6.2f} {bl}")
+        c = f"  {_num(ceil[k]['r2_ceiling']):>8s}" if k in ceil else ""
+        print(f"  {k:26s} {v['r2']:7.3f} {v['coverage90']:6.2f} {bl}{c}")
 
 
 def _num(v) -> str:

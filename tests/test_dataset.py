@@ -254,3 +254,35 @@ def test_crown_build(tmp_path, capsys):
     df = pd.read_parquet(tmp_path / "c")
     assert len(df) == 3 and r["rows"] == 3
     assert {"R", "H", "L", "Rz", "pocket_clearance"} <= set(df.columns)
+
+
+# --------------------------------------------------------------------------- seed replicates
+def test_replicate_measures_the_seed_share_of_the_variance(tmp_path, capsys):
+    """Reruns with other simulator seeds: every replicated point carries 3 seeds, a second
+    call reruns nothing, and the ceiling is 1 - (mean per-point seed variance) / (dataset
+    variance), recomputed here from the stored rows. At 0.02 s the whirl radius is still the
+    seed's initial cage offset, so its within-seed variance must be > 0 (if the seed did
+    not reach the initial state, it would be exactly 0)."""
+    data, reps = tmp_path / "ds", tmp_path / "reps"
+    _build(capsys, data, 6, "--workers", "0")
+    args = ["dataset", "replicate", "--data", str(data), "--out", str(reps), "--n", "4", "--seeds", "1", "2",
+            "--workers", "0", "--no-progress", "--json"]
+    assert main(args) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["points"] == 4 and res["seeds_per_point"] == 3.0
+    assert sorted(p.name for p in reps.iterdir()) == ["seed-1", "seed-2"]
+    base = pd.read_parquet(data)
+    r1, r2 = pd.read_parquet(reps / "seed-1"), pd.read_parquet(reps / "seed-2")
+    assert set(r1["seed"]) == {1} and set(r2["seed"]) == {2} and len(r1) == len(r2) == 4
+    k = "whirl_radius_mm"
+    cols = ["layout", "fa", "fr", "rpm", "pocket_clearance", "guide_clearance"]
+    trip = base.merge(r1, on=cols, suffixes=("", "_1")).merge(r2, on=cols, suffixes=("", "_2"))
+    within = np.mean(np.var(trip[[k, k + "_1", k + "_2"]].to_numpy(), axis=1, ddof=1))
+    assert within > 0
+    expect = 1.0 - within / np.var(base[k].to_numpy(), ddof=1)
+    assert res["metrics"][k]["r2_ceiling"] == pytest.approx(expect, rel=1e-9)
+    assert main(args) == 0
+    assert json.loads(capsys.readouterr().out)["points"] == 4
+    assert len(pd.read_parquet(reps / "seed-1")) == 4
+    assert main(["dataset", "replicate", "--data", str(data), "--out", str(reps), "--seeds", "0"]) == 2
+    assert "seeds" in capsys.readouterr().err

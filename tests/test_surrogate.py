@@ -126,6 +126,21 @@ def test_evaluate_json(model, data, capsys, tmp_path):
     assert json.loads((tmp_path / "ev" / "evaluation.json").read_text())["n_test"] == res["n_test"]
 
 
+def test_evaluate_reports_the_seed_ceiling(model, data, capsys, tmp_path):
+    reps = tmp_path / "reps"
+    assert main(["dataset", "replicate", "--data", str(data), "--out", str(reps), "--n", "3", "--seeds", "5",
+                 "--workers", "0", "--no-progress", "--json"]) == 0
+    capsys.readouterr()
+    assert main(["surrogate", "evaluate", "--model", str(model), "--data", str(data), "--no-baselines",
+                 "--replicates", str(reps), "--plots", str(tmp_path / "ev"), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    ceil = res["r2_ceiling"]
+    assert ceil["points"] == 3 and ceil["seeds_per_point"] == 2.0
+    # the within-seed variance is >= 0, so no ceiling exceeds 1
+    assert all(v["r2_ceiling"] <= 1.0 for v in ceil["outputs"].values())
+    assert "whirl_radius_mm" in ceil["outputs"]
+
+
 def test_predict_json_and_api(model, capsys):
     capsys.readouterr()
     assert main(["surrogate", "predict", "--model", str(model), "--layout", "CRCRCRCRCRCRCR", "--pocket-clearance",

@@ -4,6 +4,8 @@ Held-out rows: ok runs of the dataset whose run_id the model did not train or va
 (its split.json). r2, rmse, mae are in the output's units; ``r2_transformed`` in the
 modelled (log) scale; coverage90: share of held-out runs inside the model's central 90 %
 interval. The baselines are fitted on the dataset's rows the model trained on.
+With `replicates` (a folder made by `cage-env dataset replicate`), ``r2_ceiling`` gives per
+output the R² that the simulator seed leaves attainable (`dataset.replicates`).
 """
 from __future__ import annotations
 
@@ -29,7 +31,7 @@ def _acc(spec, y, mean, lo=None, hi=None):
     return a
 
 
-def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0) -> dict:
+def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0, replicates=None) -> dict:
     from .. import load_model
     from .._api import check_physics_version
     from ..dataset import load
@@ -103,6 +105,12 @@ def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0
             best[k] = {"ensemble_r2": outputs[k]["r2"], "best_baseline": b[0], "best_baseline_r2": b[1],
                        "ensemble_at_least_as_good": (b[1] is None or outputs[k]["r2"] >= b[1])}
     res["ensemble_vs_best_baseline"] = best
+    if replicates is not None:
+        from ..dataset.replicates import noise_ceiling
+        nc = noise_ceiling(data, replicates)
+        res["r2_ceiling"] = {"points": nc["points"], "seeds_per_point": nc["seeds_per_point"], "outputs": {
+            k: {"r2_ceiling": v["r2_ceiling"], "r2_ceiling_log": v.get("log", {}).get("r2_ceiling")}
+            for k, v in nc["metrics"].items() if k in outputs}}
     d = Path(plots) if plots else Path(model_path) / "evaluation"
     d.mkdir(parents=True, exist_ok=True)
     res["plots"] = str(d / "parity.png")

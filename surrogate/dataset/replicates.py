@@ -1,0 +1,95 @@
+"""Seed replicates: how much of a metric's spread over a dataset the simulator seed sets.
+
+The simulator seed draws the initial cage offset and the ball-spacing jitter
+(`cage_env.model.build_model`). A dataset is built with one seed, so its metrics are a
+deterministic function of the inputs; but where a metric depends on the initial state
+(a transient not yet decayed at the end of a short run), a model of the inputs cannot
+explain that part. Rerunning the first `n` ok runs of a dataset (in Sobol order) with other
+seeds measures it:
+
+- within-point variance ``s_w² = mean_i var_s(y_is)`` (seed 0 = the dataset's run, plus the
+  replicate seeds; unbiased variance over the seeds of each point);
+- the dataset's variance ``s_t²`` (ok runs);
+- ``r2_ceiling = 1 − s_w² / s_t²``: the expected R² of an exact model of the seed-averaged
+  metric scored against single-seed runs. A surrogate's held-out R² above it would be
+  chance; well below it, the model is the limit.
+
+Positive metrics also get the same figures in the log scale, where the surrogate models them.
+Each seed's reruns are a dataset directory ``OUT/seed-S`` (same store, same resume rules).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def replicate(data, out, n: int = 40, seeds=(1, 2), workers: int = 1, scheduler: str | None = None,
+              progress: bool = True) -> dict:
+    """Rerun the first `n` ok runs of dataset `data` with each of `seeds` into OUT/seed-S and
+    return `noise_ceiling(data, out)`. Finished reruns are skipped (resumable)."""
+    from cage_env.errors import InputError
+    from cage_env.simulate import PHYSICS_VERSION
+    from . import execute, load, specs_for
+    from .store import open_store, read_manifest
+    if isinstance(n, bool) or int(n) != n or n < 2:
+        raise InputError("n", f"expected an integer >= 2 runs to replicate, got {n!r}")
+    seeds = [int(s) for s in seeds]
+    m = read_manifest(data)
+    if not seeds or m["seed"] in seeds or len(set(seeds)) != len(seeds):
+        raise InputError("seeds", f"expected distinct seeds other than the dataset's seed {m['seed']}, got {seeds}")
+    base = load(data, ok_only=True).sort_values("sobol_index", kind="stable").head(int(n))
+    for s in seeds:
+        store = open_store(Path(out) / f"seed-{s}", m["family"], m["duration"], m["settle"], s, PHYSICS_VERSION)
+        try:
+            store.manifest["doe"] = {"method": "seed replicates", "of": str(data), "n": int(n),
+                                     "simulator_seed": s, "dataset_seed": m["seed"]}
+            execute(store, specs_for(store, base, "replicate"), workers, scheduler, progress, f"replicate seed {s}")
+        finally:
+            store.close()
+    return noise_ceiling(data, out)
+
+
+def noise_ceiling(data, out) -> dict:
+    """Per metric: within-seed and dataset variance and the R² ceiling (see the module text),
+    from dataset `data` and the replicate directories OUT/seed-*."""
+    from cage_env.metrics import METRIC_KEYS
+    from ..families import get_family
+    from . import load
+    from .store import read_manifest
+    base = load(data, ok_only=True)
+    fam = get_family(read_manifest(data)["family"])
+    key = list(fam.input_cols)
+    reps = [load(p, ok_only=True) for p in sorted(Path(out).glob("seed-*")) if (p / "_manifest.json").exists()]
+    if not reps:
+        from cage_env.errors import InputError
+        raise InputError("out", f"{out} holds no seed-* replicate datasets")
+    frames = [base[key + list(METRIC_KEYS)].assign(_seed=0)] + [
+        r[key + list(METRIC_KEYS)].assign(_seed=i + 1) for i, r in enumerate(reps)]
+    import pandas as pd
+    allr = pd.concat(frames, ignore_index=True)
+    allr["_point"] = allr[key].astype(str).agg("|".join, axis=1)
+    counts = allr.groupby("_point")["_seed"].nunique()
+    points = counts.index[counts >= 2]
+    rep = allr[allr["_point"].isin(points)]
+    res = {"points": int(len(points)), "seeds_per_point": float(counts[points].mean()) if len(points) else 0.0,
+           "dataset_runs": int(len(base)), "metrics": {}}
+    for k in METRIC_KEYS:
+        y_all = base[k].to_numpy(float)
+        if not np.isfinite(y_all).any() or np.nanvar(y_all) == 0:
+            continue
+        entry = _ceiling(rep, k, y_all, lambda v: v)
+        if np.nanmin(y_all) > 0 and np.nanmin(rep[k].to_numpy(float)) > 0:
+            entry["log"] = _ceiling(rep, k, y_all, np.log)
+        res["metrics"][k] = entry
+    return res
+
+
+def _ceiling(rep, k, y_all, f) -> dict:
+    g = rep.assign(_y=f(rep[k].to_numpy(float))).groupby("_point")["_y"]
+    within = float(np.nanmean(g.var(ddof=1).to_numpy()))
+    total = float(np.nanvar(f(y_all), ddof=1))
+    out = {"within_seed_var": within, "dataset_var": total,
+           "r2_ceiling": 1.0 - within / total if total > 0 else math.nan}
+    return out
