@@ -17,7 +17,7 @@ from studies.bench.suite import RESULT_KEYS
 ROOT = Path(__file__).resolve().parents[1]
 
 ALWAYS = ("rhs_us_window", "rhs_evals_per_rev", "window_wall_s_per_sim_s", "rhs_speedup_vs_numpy",
-          "solve_ivp_speedup", "worker_scaling_2", "jit_cached_s")
+          "solve_ivp_speedup", "worker_scaling_2", "dataset_scaling_2", "jit_cached_s")
 # null with a note while the layer is missing (crown simulator, environments, surrogate)
 OPTIONAL = ("rhs_us_crown", "crown_wall_s_per_sim_s", "env_steps_per_s", "surrogate_predictions_per_s")
 OPTIONAL_MEASUREMENTS = ("rhs_crown", "crown_run", "env", "surrogate")

@@ -43,20 +43,20 @@ MODES = {
     "smoke": dict(running_state_s=0.002, window_duration=0.005, crown_duration=0.005, sim_wall_limit_s=30.0,
                   rhs_repeats=5, rhs_target_s=0.03, numpy_repeats=3,
                   ivp_span=2e-4, ours_repeats=1,
-                  worker_runs=2, worker_duration=0.002,
+                  worker_runs=2, worker_duration=0.002, dataset_runs=2, dataset_duration=0.003,
                   z_values=(8, 14, 20), n_strips=(10, 16), n_patch=(5, 7),
                   jit_cold=False, env_steps=2, surrogate_batch=256, surrogate_repeats=3),
     # cached JIT, no cold-JIT measurement: about a minute on a quiet 2-core machine
     "quick": dict(running_state_s=0.02, window_duration=0.1, crown_duration=0.1, sim_wall_limit_s=20.0,
                   rhs_repeats=15, rhs_target_s=0.3, numpy_repeats=10,
                   ivp_span=0.002, ours_repeats=3,
-                  worker_runs=4, worker_duration=0.03,
+                  worker_runs=4, worker_duration=0.03, dataset_runs=8, dataset_duration=0.03,
                   z_values=(8, 10, 12, 14, 16, 18, 20), n_strips=(10, 16, 24), n_patch=(5, 7, 9),
                   jit_cold=False, env_steps=10, surrogate_batch=4096, surrogate_repeats=10),
     "full": dict(running_state_s=0.02, window_duration=0.5, crown_duration=0.5, sim_wall_limit_s=150.0,
                  rhs_repeats=31, rhs_target_s=1.0, numpy_repeats=30,
                  ivp_span=0.002, ours_repeats=5,
-                 worker_runs=8, worker_duration=0.03,
+                 worker_runs=8, worker_duration=0.03, dataset_runs=16, dataset_duration=0.05,
                  z_values=(8, 10, 12, 14, 16, 18, 20), n_strips=(10, 16, 24), n_patch=(5, 7, 9),
                  jit_cold=True, env_steps=40, surrogate_batch=4096, surrogate_repeats=30),
 }
@@ -786,6 +786,40 @@ def surrogate_predictions(cfg):
         "loader": where, "batch": batch, "n_inputs": n_in, "median_batch_s": med}}, []
 
 
+def _dataset_rate(workers, specs):
+    from surrogate.dataset.runner import make_executor, run_all
+    tiny = [dict(s, run_id=f"warm-{i}", duration=0.002, settle=0.001) for i, s in enumerate(specs[:2 * workers])]
+    rows = []
+    with make_executor(workers) as (ex, slots, _):
+        run_all(tiny, ex, slots, lambda r: None)
+        t0 = time.perf_counter()
+        run_all(specs, ex, slots, rows.append)
+        wall = time.perf_counter() - t0
+    if not all(r["status"] == "ok" for r in rows):
+        raise RuntimeError("a dataset run failed: " + next(r["reason"] for r in rows if r["status"] != "ok"))
+    return len(rows) / wall * 3600.0, wall
+
+
+def dataset_scaling(cfg):
+    """`dataset_scaling_2`: dataset runs per hour through the dataset runner
+    (`surrogate.dataset.runner`: spawn pool, pinned threads, `run_spec` per run), 2 workers over
+    1, on the same first n window Sobol points (their costs differ several-fold, so the load
+    balance counts). Each pool is started and warmed by tiny runs before the timed part: a
+    real build lasts hours, so pool start-up is not its throughput."""
+    from surrogate.dataset.doe import sobol_design
+    from surrogate.families import WINDOW
+    n, dur = cfg["dataset_runs"], cfg["dataset_duration"]
+    frame = sobol_design("window", n, 0)
+    specs = [{"family": "window", "run_id": f"bench-{i}", **{c: r[c] for c in WINDOW.input_cols},
+              "duration": dur, "settle": dur / 3.0, "seed": 0, "sobol_index": i, "source": "bench"}
+             for i, r in enumerate(frame.to_dict("records"))]
+    r1 = _dataset_rate(1, specs)
+    r2 = _dataset_rate(2, specs)
+    return {"dataset_scaling_2": r2[0] / r1[0]}, {"dataset": {
+        "runs": n, "duration_s": dur, "runs_per_hour_1": r1[0], "runs_per_hour_2": r2[0],
+        "wall_s_1": r1[1], "wall_s_2": r2[1]}}, []
+
+
 # ----------------------------------------------------------------------------- driver
 MEASUREMENTS = (
     ("rhs_window", rhs_window, ("rhs_us_window", "rhs_speedup_vs_numpy")),
@@ -794,6 +828,7 @@ MEASUREMENTS = (
     ("crown_run", crown_run, ("crown_wall_s_per_sim_s",)),
     ("solve_ivp", solve_ivp_baseline, ("solve_ivp_speedup",)),
     ("workers", worker_scaling, ("worker_scaling_2",)),
+    ("dataset", dataset_scaling, ("dataset_scaling_2",)),
     ("jit_cached", jit_cached, ("jit_cached_s",)),
     ("jit_cold", jit_cold, ("jit_cold_s",)),
     ("z_scaling", z_scaling, ("z_scaling",)),
@@ -850,6 +885,7 @@ _ROWS = (
     ("rhs_speedup_vs_numpy", "×", "numba RHS over the NumPy reference"),
     ("solve_ivp_speedup", "×", "our run over solve_ivp(RK45) + NumPy RHS"),
     ("worker_scaling_2", "×", "simulations/h, 2 workers over 1"),
+    ("dataset_scaling_2", "×", "dataset runs/h (dataset runner, window Sobol points), 2 workers over 1"),
     ("jit_cold_s", "s", "warm_up + tiny simulate, empty numba cache"),
     ("jit_cached_s", "s", "warm_up + tiny simulate, cached"),
     ("env_steps_per_s", "1/s", "CageDesign-v0 steps (sim backend, 0.05 s)"),
