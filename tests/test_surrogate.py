@@ -78,6 +78,23 @@ def test_ensemble_on_an_analytic_function_is_accurate_and_calibrated():
             assert (std[k] > 0).all()
 
 
+@pytest.mark.parametrize("kind,scale", [("log", 1.0), ("log1p", 0.3), ("linear", 1.0)])
+def test_predictive_moments_match_sampling(kind, scale):
+    """The mean and std in the output's units are the moments of inverse(z), z ~ N(zm, zs²):
+    checked against 4e5 samples, to 5 standard errors of the sample mean (and 2 % on the std,
+    whose sampling error for these log-normals is well below 1 %)."""
+    from surrogate.models import transforms as T
+    rng = np.random.default_rng(0)
+    zm, zs = np.array([-3.0, 0.5, 2.0]), np.array([0.05, 0.4, 0.8])
+    mean, std = T.moments(kind, scale, zm, zs)
+    y = T.inverse(kind, scale, zm + zs * rng.standard_normal((400_000, 3)))
+    se = y.std(axis=0) / np.sqrt(len(y))
+    assert np.all(np.abs(y.mean(axis=0) - mean) < 5 * se)
+    np.testing.assert_allclose(std, y.std(axis=0), rtol=0.02)
+    if kind == "log":
+        assert np.all(mean > np.exp(zm))       # the mean of a log-normal lies above its median
+
+
 def test_train_writes_state_dicts_and_schema(model):
     import torch
     from cage_env.simulate import PHYSICS_VERSION

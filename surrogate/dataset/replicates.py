@@ -11,8 +11,9 @@ seeds measures it:
   replicate seeds; unbiased variance over the seeds of each point);
 - the dataset's variance ``s_t²`` (ok runs);
 - ``r2_ceiling = 1 − s_w² / s_t²``: the expected R² of an exact model of the seed-averaged
-  metric scored against single-seed runs. A surrogate's held-out R² above it would be
-  chance; well below it, the model is the limit.
+  metric scored against single-seed runs. A surrogate trained and tested on one seed's runs
+  can score above it: the excess is that seed's initial transient, learnt as if it were a
+  property of the design, which a bearing started from another state would not repeat.
 
 Positive metrics also get the same figures in the log scale, where the surrogate models them.
 Each seed's reruns are a dataset directory ``OUT/seed-S`` (same store, same resume rules).

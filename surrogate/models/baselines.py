@@ -7,6 +7,8 @@ output z, and predicts the held-out rows:
 - ``gaussian_process``: GaussianProcessRegressor, Constant × anisotropic RBF + White noise,
   normalize_y, L-BFGS-B limited to 100 iterations, on at most 600 rows (a seeded subset
   beyond that: exact GP cost grows as n³); its predictive std gives a 90 % coverage.
+  `evaluate` fits it on the four objectives only: on 600 rows each output's fit costs
+  minutes (13 outputs took 20 min on 2 loaded cores).
 - ``hist_gradient_boosting``: HistGradientBoostingRegressor(max_iter=300, learning_rate=0.05,
   random_state=0); no predictive distribution (coverage90 null).
 - ``knn``: KNeighborsRegressor(n_neighbors=5, weights="distance"); coverage90 null.
@@ -21,6 +23,7 @@ from . import transforms as T
 
 GP_MAX_ROWS = 600
 NAMES = ("gaussian_process", "hist_gradient_boosting", "knn")
+OBJECTIVES_ONLY = ("gaussian_process",)
 
 
 def _gp_optimizer(obj_func, initial_theta, bounds):

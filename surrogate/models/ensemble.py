@@ -18,10 +18,11 @@ Prediction: the mixture of the members, mean μ = mean_m μ_m, variance
 deviation is then calibrated: per output, σ is multiplied by ``std_scale``, the factor that
 makes the central 90 % interval μ ± 1.645 σ cover k = ceil((n+1)·0.9) of the n validation
 runs (split conformal) (the split also used for early stopping), so that held-out coverage
-is at least 90 % in expectation rather than 90 % on the validation runs only. In the output's units, "mean" is the back-transformed μ (for a
-log output the median of the log-normal predictive) and "std" the delta-method standard
-deviation |dy/dz| σ; `predict_batch(..., interval=True)` gives the exact back-transformed
-90 % interval, which is what ``coverage90`` measures.
+is at least 90 % in expectation rather than 90 % on the validation runs only. In the
+output's units, "mean" and "std" are the moments of the back-transformed predictive
+(`transforms.moments`: log-normal for a log output, so the mean is exp(μ + σ²/2), not the
+median exp(μ)); `predict_batch(..., interval=True)` gives the exact back-transformed 90 %
+interval, which is what ``coverage90`` measures.
 """
 from __future__ import annotations
 
@@ -405,8 +406,7 @@ class EnsembleModel:
                 continue
             zm = s["z_mean"] + s["z_std"] * m[:, j[name]]
             zs = s["z_std"] * sd[:, j[name]]
-            res["mean"][:, o] = T.inverse(s["kind"], s["scale"], zm)
-            res["std"][:, o] = np.abs(T.dinverse(s["kind"], s["scale"], zm)) * zs
+            res["mean"][:, o], res["std"][:, o] = T.moments(s["kind"], s["scale"], zm, zs)
             if interval:
                 res["lo90"][:, o] = T.inverse(s["kind"], s["scale"], zm - T.Z90 * zs)
                 res["hi90"][:, o] = T.inverse(s["kind"], s["scale"], zm + T.Z90 * zs)

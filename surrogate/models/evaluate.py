@@ -3,7 +3,8 @@
 Held-out rows: ok runs of the dataset whose run_id the model did not train or validate on
 (its split.json). r2, rmse, mae are in the output's units; ``r2_transformed`` in the
 modelled (log) scale; coverage90: share of held-out runs inside the model's central 90 %
-interval. The baselines are fitted on the dataset's rows the model trained on.
+interval. The baselines are fitted on the dataset's rows the model trained on (the
+Gaussian process on the four objectives only, `baselines.OBJECTIVES_ONLY`).
 With `replicates` (a folder made by `cage-env dataset replicate`), ``r2_ceiling`` gives per
 output the R² that the simulator seed leaves attainable (`dataset.replicates`).
 """
@@ -79,12 +80,13 @@ def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0
         Ztr = np.column_stack([(T.forward(specs[k]["kind"], specs[k]["scale"], train[k].to_numpy(float))
                                 - specs[k]["z_mean"]) / specs[k]["z_std"] for k in net_out])
         for name in B.NAMES:
+            cols = [j for j, k in enumerate(net_out) if name not in B.OBJECTIVES_ONLY or k in OBJECTIVES]
             t0 = time.perf_counter()
-            zm, zs = B.fit_predict(name, Xtr, Ztr, Xte, seed)
+            zm, zs = B.fit_predict(name, Xtr, Ztr[:, cols], Xte, seed)
             res["baseline_fit_s"][name] = round(time.perf_counter() - t0, 2)
             out = {}
             base_pred[name] = {}
-            for j, k in enumerate(net_out):
+            for j, k in enumerate(net_out[c] for c in cols):
                 s = specs[k]
                 z = s["z_mean"] + s["z_std"] * zm[:, j]
                 m = T.inverse(s["kind"], s["scale"], z)

@@ -46,14 +46,20 @@ def inverse(kind, scale, z):
     return z
 
 
-def dinverse(kind, scale, z):
-    """dy/dz (for the delta-method standard deviation in the output's units)."""
-    z = np.asarray(z, dtype=float)
-    if kind == "log":
-        return np.exp(z)
-    if kind == "log1p":
-        return scale * np.exp(z)
-    return np.ones_like(z)
+def moments(kind, scale, zm, zs):
+    """Mean and standard deviation in the output's units of y = inverse(z), z ~ N(zm, zs²):
+    log-normal moments for ``log`` (and ``log1p``, shifted by the scale), the normal's for
+    ``linear``. The mean, not the median exp(zm), is what minimises the squared error that
+    R² scores; for the spreads of these models (zs ≲ 0.5) the two differ by a few per cent."""
+    zm, zs = np.asarray(zm, dtype=float), np.asarray(zs, dtype=float)
+    if kind in ("log", "log1p"):
+        v = np.minimum(zs * zs, 50.0)          # exp overflow guard; a spread that wide is no prediction
+        mean = np.exp(zm + 0.5 * v)
+        std = mean * np.sqrt(np.expm1(v))
+        if kind == "log1p":
+            return scale * (mean - 1.0), scale * std
+        return mean, std
+    return zm, zs
 
 
 # --------------------------------------------------------------------------- split
