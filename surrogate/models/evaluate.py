@@ -24,11 +24,14 @@ from . import transforms as T
 OBJECTIVES = ("whirl_radius_mm", "accel_level_dB", "wear_rate_mm3_per_h", "eq_stress_MPa")
 
 
-def _acc(spec, y, mean, lo=None, hi=None):
+def _acc(spec, y, mean, lo=None, hi=None, zmean=None):
+    """Accuracy in the output's units of `mean`, and r2_transformed of the predictive mean in
+    the modelled scale, `zmean` (for a log output the log of the median, not of the mean)."""
     a = T.accuracy(y, mean, lo, hi)
     zy = T.forward(spec["kind"], spec["scale"], y)
-    zm = T.forward(spec["kind"], spec["scale"], np.maximum(mean, 0) if spec["kind"] != "linear" else mean)
-    a["r2_transformed"] = T.r2(zy, zm)
+    if zmean is None:
+        zmean = T.forward(spec["kind"], spec["scale"], np.maximum(mean, 0) if spec["kind"] != "linear" else mean)
+    a["r2_transformed"] = T.r2(zy, zmean)
     return a
 
 
@@ -66,7 +69,9 @@ def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0
                           "mae": float(np.mean(np.abs(y - s["value"]))), "coverage90": None,
                           "r2_transformed": None, "note": "constant on the training set"}
             continue
-        outputs[k] = _acc(s, y, mean[k].to_numpy(), lo[k].to_numpy(), hi[k].to_numpy())
+        f = lambda v: T.forward(s["kind"], s["scale"], v.to_numpy())   # noqa: E731
+        # the 90 % interval is symmetric in the modelled scale: its midpoint is the predictive mean there
+        outputs[k] = _acc(s, y, mean[k].to_numpy(), lo[k].to_numpy(), hi[k].to_numpy(), 0.5 * (f(lo[k]) + f(hi[k])))
     res = {"model": str(model_path), "data": str(data), "family": model.family,
            "physics_version": {"model": model.physics_version, "data": man.get("physics_version")},
            "n_test": int(len(held)), "n_train": int((~held_mask).sum()), "objectives": list(OBJECTIVES),
@@ -90,12 +95,14 @@ def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0
                 s = specs[k]
                 z = s["z_mean"] + s["z_std"] * zm[:, j]
                 m = T.inverse(s["kind"], s["scale"], z)
-                base_pred[name][k] = m
                 l = h = None
                 if zs is not None:
+                    # a predictive distribution: score its mean, as for the ensemble
+                    m = T.moments(s["kind"], s["scale"], z, s["z_std"] * zs[:, j])[0]
                     l = T.inverse(s["kind"], s["scale"], z - T.Z90 * s["z_std"] * zs[:, j])
                     h = T.inverse(s["kind"], s["scale"], z + T.Z90 * s["z_std"] * zs[:, j])
-                out[k] = _acc(s, held[k].to_numpy(float), m, l, h)
+                base_pred[name][k] = m
+                out[k] = _acc(s, held[k].to_numpy(float), m, l, h, z)
             res["baselines"][name] = out
     elif baselines:
         res["baselines_note"] = f"baselines skipped: {len(train)} of the model's training runs are in {data}"
