@@ -73,11 +73,12 @@ def register(sub) -> None:
 
 
 def _train_flags(t):
+    from .models.ensemble import HYPER
     t.add_argument("--members", type=int, default=5, help="ensemble members (>= 5 recommended)")
-    t.add_argument("--hidden", default="64,64", help="hidden layer widths")
-    t.add_argument("--lr", type=float, default=3e-3, help="AdamW learning rate")
-    t.add_argument("--batch", type=int, default=8, help="minibatch size")
-    t.add_argument("--weight-decay", type=float, default=1e-2, help="AdamW weight decay")
+    t.add_argument("--hidden", default=",".join(map(str, HYPER["hidden"])), help="hidden layer widths")
+    t.add_argument("--lr", type=float, default=HYPER["lr"], help="AdamW learning rate")
+    t.add_argument("--batch", type=int, default=HYPER["batch"], help="minibatch size")
+    t.add_argument("--weight-decay", type=float, default=HYPER["weight_decay"], help="AdamW weight decay")
     t.add_argument("--epochs", type=int, default=1500, help="maximum epochs (early stopping on the validation split)")
     t.add_argument("--patience", type=int, default=100)
     t.add_argument("--seed", type=int, default=0)

@@ -8,9 +8,11 @@ are standardised with the training mean and standard deviation.
 Training: each member from its own seeded initialisation and minibatch order, Adam, the
 β-NLL loss (Seitzer et al. 2022, β = 0.5: the Gaussian NLL weighted by the detached
 variance^β, which keeps the means as accurate as an MSE fit), early stopping on the
-validation split's NLL (best epoch kept per member). Defaults (`HYPER`: 64-64 SiLU, AdamW lr
-3e-3, weight decay 1e-2, batch 8) were chosen by 4-fold cross-validation on the non-test
-part of data/window; they also keep batched prediction above 1e5 rows/s on one core. All members train at once as one
+validation split's NLL (best epoch kept per member). Defaults (`HYPER`: 4 × 64 SiLU, AdamW
+lr 3e-3, weight decay 1e-2, batch 16) were chosen by 4-fold cross-validation on the non-test
+part of the 1024-run data/window (`scripts/cv_surrogate.py`; mean log-scale R² of the four
+objectives 0.938, against 0.913 for the 2 × 64, batch 8 chosen on its first 296 runs); they
+keep batched prediction above 1e5 rows/s on one core. All members train at once as one
 batched network; they are saved as M ordinary state dicts.
 
 Prediction: the mixture of the members, mean μ = mean_m μ_m, variance
@@ -136,7 +138,7 @@ def _ok_rows(df):
     return df[keep].reset_index(drop=True)
 
 
-HYPER = {"hidden": (64, 64), "lr": 3e-3, "batch": 8, "weight_decay": 1e-2, "beta": 0.5}
+HYPER = {"hidden": (64, 64, 64, 64), "lr": 3e-3, "batch": 16, "weight_decay": 1e-2, "beta": 0.5}
 
 
 def train_arrays(Xtr, Ytr, Xva, Yva, members=5, hidden=HYPER["hidden"], max_epochs=1500, patience=100,
