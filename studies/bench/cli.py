@@ -12,7 +12,7 @@ def register(sub) -> None:
     p.add_argument("--only", default=None,
                    help="comma-separated measurements to run (the rest are null): "
                         "rhs_window, rhs_crown, window_run, crown_run, solve_ivp, workers, jit_cached, "
-                        "jit_cold, z_scaling, grid_scaling, breakdown, env, surrogate")
+                        "jit_cold, z_scaling, grid_scaling, breakdown, env, surrogate, dataset")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)
 

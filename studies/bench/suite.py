@@ -56,7 +56,7 @@ MODES = {
     "full": dict(running_state_s=0.02, window_duration=0.5, crown_duration=0.5, sim_wall_limit_s=150.0,
                  rhs_repeats=31, rhs_target_s=1.0, numpy_repeats=30,
                  ivp_span=0.002, ours_repeats=5,
-                 worker_runs=8, worker_duration=0.03, dataset_runs=16, dataset_duration=0.05,
+                 worker_runs=8, worker_duration=0.03, dataset_runs=48, dataset_duration=0.05,
                  z_values=(8, 10, 12, 14, 16, 18, 20), n_strips=(10, 16, 24), n_patch=(5, 7, 9),
                  jit_cold=True, env_steps=40, surrogate_batch=4096, surrogate_repeats=30),
 }
