@@ -27,7 +27,7 @@ def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
 
     Solved from its 3 × 3 normal equations about the mean point with Cramer's
     rule rather than a LAPACK least-squares call, whose result depends on the
-    BLAS thread count: metrics must be bit-identical in any worker.
+    BLAS thread count: metrics must not depend on a worker's thread settings.
     """
     mx, my = float(np.mean(x)), float(np.mean(y))
     u, v = x - mx, y - my

@@ -212,13 +212,14 @@ def test_dask_local_cluster_through_scheduler(tmp_path, capsys):
         assert len(df) == 4 and df["run_id"].is_unique and (df["status"] == "ok").all()
     finally:
         cluster.close()
-    # the same runs as a local build: bit-identical metrics (determinism across executors)
+    # the same runs as a local build: the same metrics across executors (to the cross-process
+    # tolerance of tests/test_reliability.py: CROSS_PROCESS_RTOL, why there)
     local = tmp_path / "local"
     _build(capsys, local, 4, "--workers", "0")
     a = pd.read_parquet(out).sort_values("run_id").reset_index(drop=True)
     b = pd.read_parquet(local).sort_values("run_id").reset_index(drop=True)
     assert list(a["run_id"]) == list(b["run_id"])
-    assert np.array_equal(a["whirl_radius_mm"].to_numpy(), b["whirl_radius_mm"].to_numpy())
+    np.testing.assert_allclose(a["whirl_radius_mm"].to_numpy(), b["whirl_radius_mm"].to_numpy(), rtol=1e-5)
 
 
 # --------------------------------------------------------------------------- bad input

@@ -28,8 +28,8 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     _nb_config.CACHE_DIR = _cache_dir()
 
 #: LLVM fast-math flags of the contact kernels: off. Reassociation and FMA contraction made
-#: the kernels ≈ 20 % faster, but then a Dask worker's metrics differed from the same run's in
-#: the test process in the 12th digit (presumably a differently specialised compile, which
-#: fast-math lets round differently), and bit-identical results in any process are a
-#: contract (RELIABILITY.md).
+#: the kernels ≈ 20 % faster. They were turned off when a Dask worker's metrics differed from
+#: the test process's in the last digits; the same difference later recurred without them
+#: (RELIABILITY.md, determinism), so fast-math was not its cause. Off until its speed and
+#: its effect on the verification ladder are measured again.
 FASTMATH = False
