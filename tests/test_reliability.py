@@ -382,8 +382,9 @@ def _bits(metrics) -> dict:
     return {k: np.float64(metrics[k]).tobytes().hex() for k in METRIC_KEYS}
 
 
-#: Across processes the metrics agree to CROSS_PROCESS_RTOL, not bit for bit: in about one fresh
-#: process in five (CLI, spawned or Dask worker alike) a one-ulp difference appears early in
+#: Across processes the metrics agree to CROSS_PROCESS_RTOL, not bit for bit: in 3 of 13 fresh
+#: Dask worker processes measured (the CLI and spawned paths were not seen to, but nothing
+#: found makes them immune) a one-ulp difference appears early in
 #: the run and grows to <= 2e-6 relative by its end (acceleration level, the log of a
 #: derivative's RMS; <= 1e-8 for the others). Measured: identical hash seed, thread counts and
 #: cached machine code, no flush-to-zero; it follows the process, not the inputs, so it looks
