@@ -27,12 +27,11 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     import torch
     torch.set_num_threads(1)
-    from cage_env.metrics import METRIC_KEYS
     from surrogate.dataset import load
     from surrogate.dataset.store import read_manifest
     from surrogate.families import feature_matrix
     from surrogate.models import transforms as T
-    from surrogate.models.ensemble import _mixture, _ok_rows, train_arrays
+    from surrogate.models.ensemble import _mixture, _ok_rows, standardise, train_arrays
     from surrogate.models.evaluate import OBJECTIVES
     fam = read_manifest(a.data)["family"]
     ok = _ok_rows(load(a.data))
@@ -46,12 +45,7 @@ def main(argv=None) -> None:
         scores, t0 = {k: [] for k in OBJECTIVES}, time.perf_counter()
         for f in range(a.folds):
             tr, va = fold != f, fold == f
-            specs = [T.fit_transform_spec(k, ok.loc[tr, k].to_numpy(float)) for k in METRIC_KEYS]
-            specs = [s for s in specs if not s["constant"]]
-            Z = np.column_stack([(T.forward(s["kind"], s["scale"], ok[s["name"]].to_numpy(float)) - s["z_mean"])
-                                 / s["z_std"] for s in specs])
-            mu, sd = X[tr].mean(axis=0), X[tr].std(axis=0)
-            Xs = (X - mu) / np.where(sd > 1e-12, sd, 1.0)
+            _, specs, Z, Xs, _, _ = standardise(ok, X, tr)
             net, _ = train_arrays(Xs[tr], Z[tr], Xs[va], Z[va], members=a.members, hidden=hidden,
                                   batch=batch, seed=a.seed)
             m, _, _ = _mixture(net, Xs[va])

@@ -806,13 +806,10 @@ def dataset_scaling(cfg):
     1, on the same first n window Sobol points (their costs differ several-fold, so the load
     balance counts). Each pool is started and warmed by tiny runs before the timed part: a
     real build lasts hours, so pool start-up is not its throughput."""
+    from surrogate.dataset import make_spec
     from surrogate.dataset.doe import sobol_design
-    from surrogate.families import WINDOW
     n, dur = cfg["dataset_runs"], cfg["dataset_duration"]
-    frame = sobol_design("window", n, 0)
-    specs = [{"family": "window", "run_id": f"bench-{i}", **{c: r[c] for c in WINDOW.input_cols},
-              "duration": dur, "settle": dur / 3.0, "seed": 0, "sobol_index": i, "source": "bench"}
-             for i, r in enumerate(frame.to_dict("records"))]
+    specs = [make_spec("window", r, dur, dur / 3.0, 0, "bench") for r in sobol_design("window", n, 0).to_dict("records")]
     r1 = _dataset_rate(1, specs)
     r2 = _dataset_rate(2, specs)
     return {"dataset_scaling_2": r2[0] / r1[0]}, {"dataset": {

@@ -27,24 +27,25 @@ def _probe(family: str) -> None:
                                   f"({type(exc).__name__}: {exc})"[:300]) from None
 
 
+def make_spec(family: str, row: dict, duration: float, settle: float, seed: int, source: str) -> dict:
+    """The run spec (`runner.run_spec`'s input) of one row of input columns (optional sobol_index)."""
+    from ..families import get_family
+    inputs = {c: row[c] for c in get_family(family).input_cols}
+    return {"family": family, "run_id": run_id(family, inputs, duration, settle, seed), **inputs,
+            "duration": duration, "settle": settle, "seed": seed,
+            "sobol_index": int(row.get("sobol_index", -1)), "source": source}
+
+
 def specs_for(store: DatasetStore, frame, source: str = "sobol") -> list[dict]:
     """Run specs of the rows of `frame` (input columns, optional sobol_index) not yet finished."""
     m = store.manifest
-    fam = m["family"]
-    done = store.finished_ids()
+    done = set(store.finished_ids())
     out = []
-    from ..families import get_family
-    cols = get_family(fam).input_cols
     for row in frame.to_dict("records"):
-        inputs = {c: row[c] for c in cols}
-        rid = run_id(fam, inputs, m["duration"], m["settle"], m["seed"])
-        if rid in done:
-            continue
-        done_local = {s["run_id"] for s in out}
-        if rid in done_local:
-            continue
-        out.append({"family": fam, "run_id": rid, **inputs, "duration": m["duration"], "settle": m["settle"],
-                    "seed": m["seed"], "sobol_index": int(row.get("sobol_index", -1)), "source": source})
+        spec = make_spec(m["family"], row, m["duration"], m["settle"], m["seed"], source)
+        if spec["run_id"] not in done:
+            done.add(spec["run_id"])
+            out.append(spec)
     return out
 
 

@@ -222,6 +222,21 @@ def _now():
     return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
 
 
+def standardise(ok, X, tr):
+    """What a fit on the rows `tr` (bool mask) of `ok` (ok rows) and their features X sees:
+    (output specs of every metric, the non-constant ones, their standardised transformed
+    outputs Z (all rows), standardised features Xs (all rows), feature mean, feature std),
+    all statistics from the `tr` rows only."""
+    specs = [T.fit_transform_spec(k, ok.loc[tr, k].to_numpy(float)) for k in METRIC_KEYS]
+    net_out = [s for s in specs if not s["constant"]]
+    Z = np.column_stack([(T.forward(s["kind"], s["scale"], ok[s["name"]].to_numpy(float)) - s["z_mean"]) / s["z_std"]
+                         for s in net_out])
+    x_mean = X[tr].mean(axis=0)
+    x_std = X[tr].std(axis=0)
+    x_std = np.where(x_std > 1e-12, x_std, 1.0)
+    return specs, net_out, Z, (X - x_mean) / x_std, x_mean, x_std
+
+
 def train_frame(df, family: str, out, members=5, hidden=HYPER["hidden"], max_epochs=1500, patience=100,
                 seed=0, dataset_info: dict | None = None, command: str | None = None,
                 physics_version: str | None = None, lr=HYPER["lr"], batch=HYPER["batch"],
@@ -244,14 +259,7 @@ def train_frame(df, family: str, out, members=5, hidden=HYPER["hidden"], max_epo
         tr, va, te = (split == "train"), (split == "val"), (split == "test")
         if va.sum() == 0:
             va = tr.copy()
-        specs = [T.fit_transform_spec(k, ok.loc[tr, k].to_numpy(float)) for k in METRIC_KEYS]
-        net_out = [s for s in specs if not s["constant"]]
-        Z = np.column_stack([(T.forward(s["kind"], s["scale"], ok[s["name"]].to_numpy(float)) - s["z_mean"]) / s["z_std"]
-                             for s in net_out])
-        x_mean = X[tr].mean(axis=0)
-        x_std = X[tr].std(axis=0)
-        x_std = np.where(x_std > 1e-12, x_std, 1.0)
-        Xs = (X - x_mean) / x_std
+        specs, net_out, Z, Xs, x_mean, x_std = standardise(ok, X, tr)
         net, hist = train_arrays(Xs[tr], Z[tr], Xs[va], Z[va], members=members, hidden=hidden,
                                  max_epochs=max_epochs, patience=patience, seed=seed, lr=lr, batch=batch,
                                  weight_decay=weight_decay, beta=beta)
