@@ -106,17 +106,46 @@ def build_model(bearing: Bearing, design, condition: Condition, seed: int = 0, r
     model's random initial cage offset and ball-phase jitter)."""
     from .quasistatic import solve as qs_solve
     opts = physics if physics is not None else PhysicsOptions()
-
     Z = bearing.Z
-    Dw = bearing.Dw
-    steel = bearing.steel
-    cage = bearing.cage
     P = np.zeros(L.NP)
     I = np.zeros(L.NI, dtype=np.int64)
     I[L.I_Z] = Z
     I[L.I_NSTRIP] = n_strips
     I[L.I_NPATCH] = n_patch
+    _rings_and_balls(P, bearing, condition, gravity)
+    _tribology(P, bearing, opts, friction, damping)
+    scatter = _draw_scatter(P, bearing, opts, seed)
+    extra = {"physics": opts}
+    if isinstance(design, WindowDesign):
+        cage = _window_cage(P, I, bearing, design, scatter["pitch_error"], friction)
+    elif isinstance(design, CrownDesign):
+        cage = _crown_cage(P, I, bearing, design, scatter["pitch_error"])
+    else:
+        raise InputError("design", f"unknown design type {type(design).__name__}")
+    geo, shapes, pk = cage.pop("geometry"), cage.pop("shapes"), cage.pop("pk")
+    extra.update(cage.pop("extra"))
+    _pocket_hertz(P, bearing.Dw, P[L.EP_BC])
+    P[L.M_EFF_POCKET] = P[L.MB] * P[L.MC] / (P[L.MB] + P[L.MC])
+    _imbalance(P, pk, bearing, opts, scatter["imbalance_angle"], extra)
+    sxi, swt = strip_grid(n_strips)
+    pxg, pyg, pwg = patch_grid(n_patch)
+    if qs is None:
+        qs = qs_solve(bearing, Condition(condition.fa, condition.fr, condition.rpm, condition.load_angle_deg))
+    y0 = _initial_state(P, I, bearing, condition, qs, opts, seed, initial, cage["offset_scale"],
+                        cage["clearance"], extra)
+    loaded = (np.asarray(qs.Q_i) > 0.0)
+    alpha = float(np.mean(0.5 * (np.asarray(qs.alpha_i)[loaded] + np.asarray(qs.alpha_o)[loaded]))) if loaded.any() else bearing.free_contact_angle
+    omega_th = 0.5 * P[L.WI] * (1.0 - bearing.Dw * math.cos(alpha) / bearing.Dm)
+    extra["alpha_th"] = alpha
+    return Model(bearing=bearing, design=design, condition=condition, P=P, I=I, shapes=shapes, pk=pk,
+                 sxi=sxi, swt=swt, pxg=pxg, pyg=pyg, pwg=pwg, atol=error_tolerances(Z, rtol), y0=y0,
+                 omega_th=omega_th, geometry=geo, qs=qs, extra=extra, rball=scatter["rball"])
 
+
+def _rings_and_balls(P, bearing: Bearing, condition: Condition, gravity: bool) -> None:
+    """Geometry, masses and loads of rings and balls (the nominal ball; the scatter comes apart)."""
+    Dw = bearing.Dw
+    steel = bearing.steel
     P[L.DW] = Dw
     P[L.RB] = 0.5 * Dw
     P[L.FI] = bearing.fi
@@ -139,6 +168,12 @@ def build_model(bearing: Bearing, design, condition: Condition, seed: int = 0, r
     P[L.EP_BB] = effective_modulus(steel.E, steel.nu, steel.E, steel.nu)
     P[L.RD_I] = 2.0 * bearing.fi * Dw / (2.0 * bearing.fi + 1.0)
     P[L.RD_O] = 2.0 * bearing.fo * Dw / (2.0 * bearing.fo + 1.0)
+
+
+def _tribology(P, bearing: Bearing, opts: PhysicsOptions, friction: bool, damping: bool) -> None:
+    """Contact damping, traction, films, friction and wear constants, and the mechanism switches."""
+    steel = bearing.steel
+    cage = bearing.cage
     lub = bearing.lubricant
     P[L.HC_RACE] = hunt_crossley_coefficient(lub.e_ball_race)
     a, b, c, d = traction_coefficients(lub.mu_max, lub.s_max, lub.mu_inf)
@@ -170,115 +205,128 @@ def build_model(bearing: Bearing, design, condition: Condition, seed: int = 0, r
     P[L.DAMP_SLIDE] = 1.0 if opts.pocket_damping == "sliding" else 0.0
     P[L.CROWN_LINEAR] = 1.0 if opts.crown_pocket == "linear" else 0.0
     P[L.POCKET_FRICTION] = 1.0 if opts.pocket_friction else 0.0
+
+
+def _draw_scatter(P, bearing: Bearing, opts: PhysicsOptions, seed: int) -> dict:
+    """This bearing's manufacturing scatter (ball radii, imbalance direction, waviness phases, pocket
+    pitch errors), from a random stream of its own so that the first model's draws stay as they
+    were; the waviness goes straight into P."""
+    Z = bearing.Z
     imp = bearing.imperfections
-    # the scatter has its own random stream, so that the first model's draws stay as they were
     rng_imp = np.random.default_rng([seed, 2])
     d_ball = rng_imp.uniform(-0.5, 0.5, Z) * imp.ball_lot_variation
-    rball = 0.5 * (Dw + (d_ball if opts.ball_scatter else 0.0 * d_ball))
+    rball = 0.5 * (bearing.Dw + (d_ball if opts.ball_scatter else 0.0 * d_ball))
     psi_imb = rng_imp.uniform(0.0, 2.0 * math.pi)
     ph_o, ph_i = rng_imp.uniform(0.0, 2.0 * math.pi, 2)
     pitch_err = rng_imp.uniform(-1.0, 1.0, Z) * imp.pocket_pitch_error / (0.5 * bearing.Dm)
     if opts.waviness:
         P[L.WAV_AO], P[L.WAV_NO], P[L.WAV_PO] = imp.outer_waviness, imp.outer_waviness_order, ph_o
         P[L.WAV_AI], P[L.WAV_NI], P[L.WAV_PI] = imp.inner_waviness, imp.inner_waviness_order, ph_i
+    return {"rball": rball, "imbalance_angle": psi_imb,
+            "pitch_error": pitch_err if opts.pitch_error else 0.0 * pitch_err}
 
-    rng = np.random.default_rng(seed)
-    extra = {"physics": opts}
-    if isinstance(design, WindowDesign):
-        if cage.type != "window":
-            raise InputError("layout", f"bearing {bearing.name} has a {cage.type} cage, not a window cage")
-        from .geometry.window import window_geometry
-        geo = window_geometry(bearing, design)
-        cp = (design.pocket_clearance * 1e-3) if design.pocket_clearance is not None else cage.pocket_clearance
-        guide = (design.guide_clearance * 1e-3) if design.guide_clearance is not None else bearing.guide_clearance
-        shapes = np.array([L.SHAPE_LETTERS[ch] for ch in geo.layout], dtype=np.int64)
-        P[L.CP] = cp
-        P[L.DP] = Dw + 2.0 * cp
-        mass = float(geo.mass)
-        inertia = np.asarray(geo.inertia, dtype=float)
-        if inertia.ndim == 2:
-            inertia = np.diag(inertia)
-        # bearing axis is z in the kernel
-        P[L.MC] = mass
-        P[L.IZ] = float(inertia[2])
-        P[L.IT] = 0.5 * float(inertia[0] + inertia[1])
-        pk = _pocket_centres(bearing, Z, pitch_err if opts.pitch_error else 0.0 * pitch_err)
-        # land: fixed by the outer ring; the cage OD follows from the guide clearance
-        r_land = 0.5 * bearing.outer_land_diameter
-        P[L.R_LAND] = r_land
-        P[L.C_LAND] = 0.5 * guide
-        P[L.R_CAGE_OUT] = r_land - 0.5 * guide
-        e_land = effective_modulus(cage.material.E, cage.material.nu, steel.E, steel.nu)
-        # conformal line contact of the cage rim on the land: k ≈ (π/4) E' × contact length
-        k_land = 0.25 * math.pi * e_land * bearing.land_width
-        P[L.K_LAND] = k_land
-        P[L.CD_LAND] = 2.0 * _restitution_damping_ratio(cage.restitution) * math.sqrt(k_land * mass)
-        P[L.MU_LAND] = cage.land_friction
-        P[L.L_LAND] = bearing.land_width
-        P[L.Z_LAND] = 0.5 * (cage.width - bearing.land_width)
-        P[L.ETA_LAND] = lub.eta0
-        P[L.HYDRO_ON] = 1.0 if friction else 0.0
-        I[L.I_NLANDS] = bearing.guide_lands
-        offset_scale = 0.1 * 0.5 * guide
-        clearance = 0.5 * guide          # what --initial-offset is a fraction of
-        extra.update(pocket_clearance=cp, guide_clearance=guide)
-    elif isinstance(design, CrownDesign):
-        if cage.type != "crown":
-            raise InputError("crown", f"bearing {bearing.name} has a {cage.type} cage, not a crown cage")
-        from .geometry.crown import crown_geometry
-        geo = crown_geometry(bearing, design)
-        cp = geo.pocket_clearance
-        shapes = np.full(Z, L.SPHERE, dtype=np.int64)
-        P[L.CP] = cp
-        P[L.DP] = geo.Dp
-        # the crown-cage study's empirical linear pocket law: Kc_lin ≈ 11/Cp N/mm, 11 N at one clearance
-        P[L.KC_LIN] = 11.0 / cp
-        P[L.CLAW_SIN] = math.sin(geo.claw_tip_angle)
-        P[L.RIM_R] = 0.5 * geo.Dp * math.cos(geo.claw_tip_angle)
-        P[L.RIM_H] = 0.5 * geo.Dp * math.sin(geo.claw_tip_angle)
-        mass = float(geo.mass)
-        inertia = np.asarray(geo.inertia, dtype=float)
-        P[L.MC] = mass
-        # crown solid: index 0 is the bearing axis (kernel z)
-        P[L.IZ] = float(inertia[0, 0])
-        P[L.IT] = 0.5 * float(inertia[1, 1] + inertia[2, 2])
-        # pocket centres O1 relative to the centre of mass; the claws open toward +z
-        z_pocket = geo.x_O1 - geo.Xq
-        pk = _pocket_centres(bearing, Z, pitch_err if opts.pitch_error else 0.0 * pitch_err)
-        pk[:, 2] = z_pocket
-        I[L.I_NLANDS] = 0    # ball guided: no land contact, no land film
-        # claw compliance in series with the pocket contacts (FE of one pocket segment, tabulated)
-        from .strength import crown as _strength
-        if _strength.TABLE_FILE.exists():
-            strength = _strength.crown_strength_interpolated(design=design, bearing=bearing)
-        else:   # no precomputed table: one FE solve of this design, cached on disk
-            strength = _strength.crown_strength(bearing, design)
-        P[L.K_CLAW] = strength.claw_stiffness
-        extra["strength"] = strength
-        offset_scale = 0.1 * cp
-        clearance = cp
-        extra.update(pocket_clearance=cp, guide_clearance=0.0, cage_z0=-z_pocket)
-    else:
-        raise InputError("design", f"unknown design type {type(design).__name__}")
 
-    _pocket_hertz(P, Dw, P[L.EP_BC])
-    P[L.M_EFF_POCKET] = m_b * P[L.MC] / (m_b + P[L.MC])
-    # cage imbalance: the centre of mass (the state) lies U/m from the geometric centre, on which
-    # the pockets and the land stations sit
+def _window_cage(P, I, bearing: Bearing, design: WindowDesign, pitch_error, friction: bool) -> dict:
+    """Pockets, mass properties and land of a machined window cage (outer-ring-land guided)."""
+    cage = bearing.cage
+    steel = bearing.steel
+    if cage.type != "window":
+        raise InputError("layout", f"bearing {bearing.name} has a {cage.type} cage, not a window cage")
+    from .geometry.window import window_geometry
+    geo = window_geometry(bearing, design)
+    cp = (design.pocket_clearance * 1e-3) if design.pocket_clearance is not None else cage.pocket_clearance
+    guide = (design.guide_clearance * 1e-3) if design.guide_clearance is not None else bearing.guide_clearance
+    shapes = np.array([L.SHAPE_LETTERS[ch] for ch in geo.layout], dtype=np.int64)
+    P[L.CP] = cp
+    P[L.DP] = bearing.Dw + 2.0 * cp
+    mass = float(geo.mass)
+    inertia = np.asarray(geo.inertia, dtype=float)
+    if inertia.ndim == 2:
+        inertia = np.diag(inertia)
+    # bearing axis is z in the kernel
+    P[L.MC] = mass
+    P[L.IZ] = float(inertia[2])
+    P[L.IT] = 0.5 * float(inertia[0] + inertia[1])
+    pk = _pocket_centres(bearing, bearing.Z, pitch_error)
+    # land: fixed by the outer ring; the cage OD follows from the guide clearance
+    r_land = 0.5 * bearing.outer_land_diameter
+    P[L.R_LAND] = r_land
+    P[L.C_LAND] = 0.5 * guide
+    P[L.R_CAGE_OUT] = r_land - 0.5 * guide
+    e_land = effective_modulus(cage.material.E, cage.material.nu, steel.E, steel.nu)
+    # conformal line contact of the cage rim on the land: k ≈ (π/4) E' × contact length
+    k_land = 0.25 * math.pi * e_land * bearing.land_width
+    P[L.K_LAND] = k_land
+    P[L.CD_LAND] = 2.0 * _restitution_damping_ratio(cage.restitution) * math.sqrt(k_land * mass)
+    P[L.MU_LAND] = cage.land_friction
+    P[L.L_LAND] = bearing.land_width
+    P[L.Z_LAND] = 0.5 * (cage.width - bearing.land_width)
+    P[L.ETA_LAND] = bearing.lubricant.eta0
+    P[L.HYDRO_ON] = 1.0 if friction else 0.0
+    I[L.I_NLANDS] = bearing.guide_lands
+    return {"geometry": geo, "shapes": shapes, "pk": pk,
+            "offset_scale": 0.1 * 0.5 * guide,
+            "clearance": 0.5 * guide,          # what --initial-offset is a fraction of
+            "extra": {"pocket_clearance": cp, "guide_clearance": guide}}
+
+
+def _crown_cage(P, I, bearing: Bearing, design: CrownDesign, pitch_error) -> dict:
+    """Pockets, claws, mass properties and claw compliance of a crown (snap) cage (ball guided)."""
+    cage = bearing.cage
+    if cage.type != "crown":
+        raise InputError("crown", f"bearing {bearing.name} has a {cage.type} cage, not a crown cage")
+    from .geometry.crown import crown_geometry
+    geo = crown_geometry(bearing, design)
+    cp = geo.pocket_clearance
+    shapes = np.full(bearing.Z, L.SPHERE, dtype=np.int64)
+    P[L.CP] = cp
+    P[L.DP] = geo.Dp
+    # the crown-cage study's empirical linear pocket law: Kc_lin ≈ 11/Cp N/mm, 11 N at one clearance
+    P[L.KC_LIN] = 11.0 / cp
+    P[L.CLAW_SIN] = math.sin(geo.claw_tip_angle)
+    P[L.RIM_R] = 0.5 * geo.Dp * math.cos(geo.claw_tip_angle)
+    P[L.RIM_H] = 0.5 * geo.Dp * math.sin(geo.claw_tip_angle)
+    inertia = np.asarray(geo.inertia, dtype=float)
+    P[L.MC] = float(geo.mass)
+    # crown solid: index 0 is the bearing axis (kernel z)
+    P[L.IZ] = float(inertia[0, 0])
+    P[L.IT] = 0.5 * float(inertia[1, 1] + inertia[2, 2])
+    # pocket centres O1 relative to the centre of mass; the claws open toward +z
+    z_pocket = geo.x_O1 - geo.Xq
+    pk = _pocket_centres(bearing, bearing.Z, pitch_error)
+    pk[:, 2] = z_pocket
+    I[L.I_NLANDS] = 0    # ball guided: no land contact, no land film
+    # claw compliance in series with the pocket contacts (FE of one pocket segment, tabulated)
+    from .strength import crown as _strength
+    if _strength.TABLE_FILE.exists():
+        strength = _strength.crown_strength_interpolated(design=design, bearing=bearing)
+    else:   # no precomputed table: one FE solve of this design, cached on disk
+        strength = _strength.crown_strength(bearing, design)
+    P[L.K_CLAW] = strength.claw_stiffness
+    return {"geometry": geo, "shapes": shapes, "pk": pk, "offset_scale": 0.1 * cp, "clearance": cp,
+            "extra": {"strength": strength, "pocket_clearance": cp, "guide_clearance": 0.0, "cage_z0": -z_pocket}}
+
+
+def _imbalance(P, pk, bearing: Bearing, opts: PhysicsOptions, psi: float, extra: dict) -> None:
+    """Cage imbalance: the centre of mass (the state) lies U/m from the geometric centre, on which
+    the pockets and the land stations sit."""
+    imp = bearing.imperfections
     if opts.imbalance and imp.cage_imbalance > 0.0:
         d_imb = imp.cage_imbalance / P[L.MC]
-        P[L.GC_X] = -d_imb * math.cos(psi_imb)
-        P[L.GC_Y] = -d_imb * math.sin(psi_imb)
+        P[L.GC_X] = -d_imb * math.cos(psi)
+        P[L.GC_Y] = -d_imb * math.sin(psi)
         pk[:, 0] += P[L.GC_X]
         pk[:, 1] += P[L.GC_Y]
         extra["imbalance_offset_m"] = d_imb
-    sxi, swt = strip_grid(n_strips)
-    pxg, pyg, pwg = patch_grid(n_patch)
 
-    if qs is None:
-        qs = qs_solve(bearing, Condition(condition.fa, condition.fr, condition.rpm, condition.load_angle_deg))
-    n = L.n_state(Z)
-    y0 = np.zeros(n)
+
+def _initial_state(P, I, bearing: Bearing, condition: Condition, qs, opts: PhysicsOptions, seed: int,
+                   initial, offset_scale: float, clearance: float, extra: dict) -> np.ndarray:
+    """y0: quasi-static balls and inner ring, the cage at its default start (land-film equilibrium
+    for a land-guided cage, centred on its balls otherwise) or the imposed offset and whirl."""
+    Z = bearing.Z
+    rng = np.random.default_rng(seed)
+    y0 = np.zeros(L.n_state(Z))
     y0[0:3] = qs.inner_disp
     # the first model: ball phase jitter within 1 % of the pitch and a random cage offset within
     # 10 % of its clearance; now the balls start at their quasi-static positions
@@ -292,11 +340,12 @@ def build_model(bearing: Bearing, design, condition: Condition, seed: int = 0, r
         pos = rot @ np.asarray(qs.ball_pos[j], dtype=float)
         om = rot @ np.asarray(qs.ball_omega[j], dtype=float)
         wm = float(qs.omega_m[j])
-        base = L.BALL0 + 9 * j
+        base = L.BALL0 + L.BALL_STRIDE * j
         y0[base:base + 3] = pos
         y0[base + 3:base + 6] = np.cross([0.0, 0.0, wm], pos)
         y0[base + 6:base + 9] = om
     C = L.cage_base(Z)
+    ang = math.radians(condition.load_angle_deg)
     off_dir = ang + rng.uniform(0.0, 2.0 * math.pi)
     off_mag = rng.uniform(0.0, 1.0) * offset_scale
     if opts.initial != "random":
@@ -320,33 +369,33 @@ def build_model(bearing: Bearing, design, condition: Condition, seed: int = 0, r
     y0[C + 3] = -whirl * float(qs.cage_speed) * off_mag * math.sin(off_dir)
     y0[C + 4] = whirl * float(qs.cage_speed) * off_mag * math.cos(off_dir)
     extra["clearance"] = clearance
+    return y0
 
-    loaded = (np.asarray(qs.Q_i) > 0.0)
-    alpha = float(np.mean(0.5 * (np.asarray(qs.alpha_i)[loaded] + np.asarray(qs.alpha_o)[loaded]))) if loaded.any() else bearing.free_contact_angle
-    omega_th = 0.5 * P[L.WI] * (1.0 - Dw * math.cos(alpha) / bearing.Dm)
 
-    scale = rtol / 1e-6
+def error_tolerances(Z: int, rtol: float = 1e-6) -> np.ndarray:
+    """Absolute error tolerance of each state at relative tolerance rtol (all scaled with it):
+    positions to 0.1 nm, speeds to 1 µm/s, ball spins to 1 mrad/s at rtol 1e-6; the integrated
+    wear, impulse and energy states are quadratures, not error-controlled."""
+    n = L.n_state(Z)
     atol = np.empty(n)
     atol[0:3] = 1e-10
     atol[3:6] = 1e-6
     for j in range(Z):
-        base = L.BALL0 + 9 * j
+        base = L.BALL0 + L.BALL_STRIDE * j
         atol[base:base + 3] = 1e-10
         atol[base + 3:base + 6] = 1e-6
         atol[base + 6:base + 9] = 1e-3
+    C = L.cage_base(Z)
     atol[C:C + 3] = 1e-10
     atol[C + 3:C + 6] = 1e-6
     atol[C + 6] = 1e-8
     atol[C + 7] = 1e-4
     atol[C + 8:C + 10] = 1e-8
     atol[C + 10:C + 12] = 1e-4
-    atol[L.wear_base(Z):] = 1e30   # wear volumes are integrated, not error-controlled
-    atol *= scale
-    extra["alpha_th"] = alpha
+    atol[L.wear_base(Z):] = 1e30
+    atol *= rtol / 1e-6
     atol[L.energy_base(Z):] = 1e30
-    return Model(bearing=bearing, design=design, condition=condition, P=P, I=I, shapes=shapes, pk=pk,
-                 sxi=sxi, swt=swt, pxg=pxg, pyg=pyg, pwg=pwg, atol=atol, y0=y0, omega_th=omega_th,
-                 geometry=geo, qs=qs, extra=extra, rball=rball)
+    return atol
 
 
 def _pocket_centres(bearing, Z: int, pitch_error) -> np.ndarray:

@@ -146,3 +146,50 @@ def semi_axis_per_root_deflection(rx: float, ry: float) -> tuple[float, float]:
     r = rx * ry / (rx + ry)
     b = math.sqrt(2.0 * e2 * r / f1)
     return kappa * b, b
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def hunt_crossley_alpha(c_e, vimp_c, ddot, v_floor, fel, delta, m_eff):
+    """Hunt–Crossley α = c(e)/ΔV (`hunt_crossley_coefficient`).
+
+    ΔV is the approach speed at impact; it is never taken below the speed an
+    impact would need to reach the present deflection, √(0.8 F δ / m) (kinetic
+    energy = Hertz energy 2/5 F δ). During an impact that bound stays below the
+    impact speed, so impacts are unchanged; a contact that never had an impact
+    (a race contact loaded from the quasi-static start) gets the damping of an
+    impact to its deflection instead of an arbitrary floor: a damping ratio of
+    a few per cent, as the restitution implies, rather than an overdamped,
+    stiff contact.
+    """
+    v = vimp_c
+    if v <= 0.0:
+        v = ddot
+    if v < v_floor:
+        v = v_floor
+    v_eq = math.sqrt(0.8 * fel * delta / m_eff)
+    if v < v_eq:
+        v = v_eq
+    return c_e / v
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def series_hertz(delta, k, k_claw):
+    """Hertz contact in series with a linear claw spring: returns (F, Hertz approach).
+
+    Solves x + (K/k_claw) x^1.5 = δ by Newton from x0 = min(δ, (δ k_claw/K)^(2/3)),
+    which bounds the root from above, so the convex residual converges
+    monotonically; eight steps reach machine precision over the loads of a cage.
+    k_claw ≤ 0 means a rigid claw.
+    """
+    if k_claw <= 0.0:
+        return k * delta * math.sqrt(delta), delta
+    c = k / k_claw
+    x = (delta / c) ** (2.0 / 3.0)
+    if x > delta:
+        x = delta
+    for _ in range(8):
+        sx = math.sqrt(x)
+        x -= (x + c * x * sx - delta) / (1.0 + 1.5 * c * sx)
+        if x < 0.0:
+            x = 0.0
+    return k * x * math.sqrt(x), x

@@ -128,6 +128,20 @@ def _tangential(v, n):
     return v - np.sum(v * n, axis=-1, keepdims=True) * n
 
 
+def _rolling_resistance(P, act, q, a, bb, rx, e, ubar_true, n, wb, wz, visits):
+    """EHL rolling resistance of each loaded contact rolling faster than U_MIN: the moment
+    M_R (ê × n) on the ball, its z-torque about the ring centre and the power M_R (ê × n)·(ω_b − ω_ring)
+    it takes from the ball (the dissipation is its negative)."""
+    rr_on = act & (ubar_true > P[L.U_MIN])
+    _count(visits, "rolling_resistance", rr_on)
+    _count(visits, "rolling_resistance_slow", act & ~rr_on)
+    mr = np.where(rr_on, _rolling_moment(np.where(rr_on, q, 1.0), a, bb, rx, np.where(rr_on, ubar_true, 1.0),
+                                         P[L.EP_BB], P[L.ETA0]), 0.0)
+    eh = e / np.where(rr_on, ubar_true, 1.0)[:, None]
+    kv = np.cross(eh, n)
+    return mr[:, None] * kv, mr * kv[:, 2], mr * np.sum(kv * (wb - wz), axis=1)
+
+
 def _race(P, sxi, swt, rb, b, vb, wb, c, vc, wring, r_g, vr_g, f, rd, inner, vimp, visits):
     """All balls against one race. rb, r_g, vr_g: (Z,) ball radii, groove-centre radii under each
     ball and their radial speeds; b, vb, wb: (Z,3); c, vc: (3,) ring centre and velocity, wring its spin.
@@ -213,43 +227,20 @@ def _race(P, sxi, swt, rb, b, vb, wb, c, vc, wring, r_g, vr_g, f, rd, inner, vim
         loss = loss - np.sum(coef * us * us, axis=1)
         tz = np.cross(s - c, gf)[..., 2].sum(axis=1)
         if P[L.RR_ON] > 0:
-            rr_on = act & (ubar_true > P[L.U_MIN])
-            _count(visits, "rolling_resistance", rr_on)
-            _count(visits, "rolling_resistance_slow", act & ~rr_on)
-            mr = np.where(rr_on, _rolling_moment(np.where(rr_on, q, 1.0), a, bb, rx, np.where(rr_on, ubar_true, 1.0),
-                                                 P[L.EP_BB], P[L.ETA0]), 0.0)
-            eh = e / np.where(rr_on, ubar_true, 1.0)[:, None]
-            kv = np.cross(eh, n)                  # M_R (ê × n) on the ball
-            M = M + mr[:, None] * kv
-            tz = tz + mr * kv[:, 2]
-            loss = loss - mr * np.sum(kv * (wb - wz), axis=1)
+            m_rr, tz_rr, loss_rr = _rolling_resistance(P, act, q, a, bb, rx, e, ubar_true, n, wb, wz, visits)
+            M = M + m_rr
+            tz = tz + tz_rr
+            loss = loss - loss_rr
     # z-torque of the normal force about the ring centre
     tz = tz + np.cross(q_pt - c, -q[:, None] * n)[:, 2]
     return F, M, q, delta, ddot, cos_a, n[:, 2], tz, loss
 
 
-def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visits=None):
-    Z = int(I[L.I_Z])
-    rball = np.asarray(rball, dtype=float)
-    C = 6 + 9 * Z
-    W = C + 12
-    J = W + Z
-    E = J + 2
-    g = np.array([P[L.GX], P[L.GY], P[L.GZ]])
-    mb, jb = P[L.MB], P[L.JB]
+def _waviness(P, t, b, vb, visits):
+    """Groove-centre radii under each ball on the wavy rings (the inner one turning with its
+    ring), their radial speeds under the moving ball and the inner one's part driven by the ring."""
+    Z = b.shape[0]
     wi = P[L.WI]
-    dydt = np.zeros_like(y)
-    aux = np.zeros((Z, L.NAUX))
-    ncont = 2 * Z + L.NWALL * Z
-    cst = np.zeros((ncont, 2))
-    ir, iv = y[0:3], y[3:6]
-    balls = y[6:C].reshape(Z, 9)
-    b, vb, wb = balls[:, 0:3], balls[:, 3:6], balls[:, 6:9]
-    Fb = np.tile(mb * g, (Z, 1))
-    Mb = np.zeros((Z, 3))
-    fir = np.array([P[L.FRX], P[L.FRY], P[L.FA]]) + P[L.MIR] * g
-
-    # raceway waviness: groove-centre radius under each ball, the inner one turning with its ring
     r_gi = np.full(Z, P[L.RGI])
     r_go = np.full(Z, P[L.RGO])
     vr_gi = np.zeros(Z)
@@ -267,33 +258,28 @@ def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visi
         vr_gi = -P[L.WAV_AI] * P[L.WAV_NI] * np.sin(a_i) * (thdot - wi)
         vr_gi_ring = P[L.WAV_AI] * P[L.WAV_NI] * np.sin(a_i) * wi
 
-    Fi, Mi, qi, di, ddi, cai, sai, tzi, li = _race(P, sxi, swt, rball, b, vb, wb, ir, iv, wi, r_gi, vr_gi, P[L.FI],
-                                                   P[L.RD_I], True, vimp[:Z], visits)
-    Fo, Mo, qo, do, ddo, cao, sao, _, lo = _race(P, sxi, swt, rball, b, vb, wb, np.zeros(3), np.zeros(3), 0.0, r_go,
-                                                 vr_go, P[L.FO], P[L.RD_O], False, vimp[Z:2 * Z], visits)
-    Fb += Fi + Fo
-    Mb += Mi + Mo
-    fir -= Fi.sum(axis=0)
-    cst[:Z, 0], cst[:Z, 1] = di, ddi
-    cst[Z:2 * Z, 0], cst[Z:2 * Z, 1] = do, ddo
-    aux[:, L.AUX_QI] = qi
-    aux[:, L.AUX_QO] = qo
-    aux[:, L.AUX_AI] = np.where(qi > 0, np.arctan2(-sai, cai), 0.0)
-    aux[:, L.AUX_AO] = np.where(qo > 0, np.arctan2(sao, cao), 0.0)
-    # per ball: drive power of the inner ring through its contact (torque, and the normal force on
-    # its turning wavy surface)
-    p_drive_b = wi * tzi + qi * cai * vr_gi_ring
-    p_loss_b = li + lo              # per ball: power dissipated in its contacts
+    return r_gi, r_go, vr_gi, vr_go, vr_gi_ring
 
-    # ---- pockets
-    cage = y[C:C + 12]
-    cc, cv = cage[0:3], cage[3:6]
+
+def _cage_pose(cage):
+    """Tilt matrix T = Ry(θy) Rx(θx) and angular velocity of the cage from its 12 states."""
     th, om, tx, ty, rtx, rty = cage[6:12]
     cxs, sxs, cys, sys_ = np.cos(tx), np.sin(tx), np.cos(ty), np.sin(ty)
     T = np.array([[cys, sys_ * sxs, sys_ * cxs], [0.0, cxs, -sxs], [-sys_, cys * sxs, cys * cxs]])
     wc = np.array([rtx * cys, rty, -rtx * sys_]) + om * T[:, 2]
-    Fc = P[L.MC] * g
+    return T, wc
+
+
+def _pockets(P, I, shapes, pk, rball, pxg, pyg, pwg, vimp, b, vb, wb, cc, cv, th, T, wc, aux, cst, visits):
+    """All balls in their pockets: force and moment on each ball, force and moment on the cage
+    about its centre of mass, each ball's dissipated power and wear rates (selected and other
+    reading); fills the pocket columns of aux and the wall rows of cst."""
+    Z = b.shape[0]
+    Fb = np.zeros((Z, 3))
+    Mb = np.zeros((Z, 3))
+    Fc = np.zeros(3)
     Mc = np.zeros(3)
+    p_loss_b = np.zeros(Z)
     cth, sth = np.cos(th), np.sin(th)
     rot = np.array([[cth, -sth], [sth, cth]])
     p0 = np.concatenate([pk[:, 0:2] @ rot.T, pk[:, 2:3]], axis=1)
@@ -506,15 +492,15 @@ def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visi
     aux[:, L.AUX_WEAR] = wear
     aux[:, L.AUX_WEAR_ALT] = wear_alt
     aux[:, L.AUX_FDRIVE] = np.where(nt > 0, Fn, 0.0).sum(axis=1)
-    aux[:, L.AUX_PDRIVE] = p_drive_b
-    aux[:, L.AUX_PLOSS] = p_loss_b
-    dydt[W:W + Z] = wear
-    dydt[J] = ftot.sum()
-    dydt[J + 1] = aux[:, L.AUX_FDRIVE].sum()
-    p_drive = p_drive_b.sum()
-    p_loss = p_loss_b.sum()
+    return Fb, Mb, Fc, Mc, p_loss_b, wear, ftot, gc0
 
-    # ---- lands: stations on the cage's geometric axis (off the centre of mass by GC)
+
+def _lands(P, I, gc0, cc, cv, om, T, wc, visits):
+    """Force and moment of the lands on the cage, and the power dissipated there; the stations
+    sit on the cage's geometric axis (off the centre of mass by GC)."""
+    Fc = np.zeros(3)
+    Mc = np.zeros(3)
+    p_loss = 0.0
     nl = int(I[L.I_NLANDS])
     og = T @ np.array([gc0[0], gc0[1], 0.0])
     for land in range(nl):
@@ -586,6 +572,72 @@ def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visi
             p_loss -= fr * vs
         Fc = Fc + np.array([f[0], f[1], 0.0])
         Mc = Mc + np.cross(o, np.array([f[0], f[1], 0.0]))
+    return Fc, Mc, p_loss
+
+
+def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visits=None):
+    Z = int(I[L.I_Z])
+    rball = np.asarray(rball, dtype=float)
+    C = 6 + 9 * Z
+    W = C + 12
+    J = W + Z
+    E = J + 2
+    g = np.array([P[L.GX], P[L.GY], P[L.GZ]])
+    mb, jb = P[L.MB], P[L.JB]
+    wi = P[L.WI]
+    dydt = np.zeros_like(y)
+    aux = np.zeros((Z, L.NAUX))
+    ncont = 2 * Z + L.NWALL * Z
+    cst = np.zeros((ncont, 2))
+    ir, iv = y[0:3], y[3:6]
+    balls = y[6:C].reshape(Z, 9)
+    b, vb, wb = balls[:, 0:3], balls[:, 3:6], balls[:, 6:9]
+    Fb = np.tile(mb * g, (Z, 1))
+    Mb = np.zeros((Z, 3))
+    fir = np.array([P[L.FRX], P[L.FRY], P[L.FA]]) + P[L.MIR] * g
+
+    r_gi, r_go, vr_gi, vr_go, vr_gi_ring = _waviness(P, t, b, vb, visits)
+    Fi, Mi, qi, di, ddi, cai, sai, tzi, li = _race(P, sxi, swt, rball, b, vb, wb, ir, iv, wi, r_gi, vr_gi, P[L.FI],
+                                                   P[L.RD_I], True, vimp[:Z], visits)
+    Fo, Mo, qo, do, ddo, cao, sao, _, lo = _race(P, sxi, swt, rball, b, vb, wb, np.zeros(3), np.zeros(3), 0.0, r_go,
+                                                 vr_go, P[L.FO], P[L.RD_O], False, vimp[Z:2 * Z], visits)
+    Fb += Fi + Fo
+    Mb += Mi + Mo
+    fir -= Fi.sum(axis=0)
+    cst[:Z, 0], cst[:Z, 1] = di, ddi
+    cst[Z:2 * Z, 0], cst[Z:2 * Z, 1] = do, ddo
+    aux[:, L.AUX_QI] = qi
+    aux[:, L.AUX_QO] = qo
+    aux[:, L.AUX_AI] = np.where(qi > 0, np.arctan2(-sai, cai), 0.0)
+    aux[:, L.AUX_AO] = np.where(qo > 0, np.arctan2(sao, cao), 0.0)
+    # per ball: drive power of the inner ring through its contact (torque, and the normal force on
+    # its turning wavy surface)
+    p_drive_b = wi * tzi + qi * cai * vr_gi_ring
+    p_loss_b = li + lo              # per ball: power dissipated in its contacts
+
+    # ---- pockets and lands
+    cage = y[C:C + 12]
+    cc, cv = cage[0:3], cage[3:6]
+    th, om, rtx, rty = cage[6], cage[7], cage[10], cage[11]
+    T, wc = _cage_pose(cage)
+    cys, sys_ = T[0, 0], -T[2, 0]
+    Fb_p, Mb_p, Fc, Mc, loss_p, wear, ftot, gc0 = _pockets(P, I, shapes, pk, rball, pxg, pyg, pwg, vimp, b, vb, wb,
+                                                         cc, cv, th, T, wc, aux, cst, visits)
+    Fb += Fb_p
+    Mb += Mb_p
+    Fc = P[L.MC] * g + Fc
+    p_loss_b = p_loss_b + loss_p
+    aux[:, L.AUX_PDRIVE] = p_drive_b
+    aux[:, L.AUX_PLOSS] = p_loss_b
+    dydt[W:W + Z] = wear
+    dydt[J] = ftot.sum()
+    dydt[J + 1] = aux[:, L.AUX_FDRIVE].sum()
+    p_drive = p_drive_b.sum()
+    p_loss = p_loss_b.sum()
+    Fc_l, Mc_l, loss_l = _lands(P, I, gc0, cc, cv, om, T, wc, visits)
+    Fc = Fc + Fc_l
+    Mc = Mc + Mc_l
+    p_loss += loss_l
     dydt[E] = p_drive
     dydt[E + 1] = p_loss
 
