@@ -16,7 +16,8 @@ import numpy as np
 from . import __version__
 from .catalogue import Bearing, load_bearing
 from .errors import InputError, SimulationError
-from .families import run_budget
+from .families import family_of, run_budget
+from .fidelity import resolve as resolve_fidelity
 from .inputs import Condition, CrownDesign, InitialState, PhysicsOptions, RunOptions, WindowDesign
 from .jsonio import dumps
 from .metrics import ACC_RATE_HZ, IMPACT_SPEED, METRIC_KEYS, compute_metrics, geometric_centre, out_of_range
@@ -80,11 +81,11 @@ def _resolve(bearing, design, condition, fa, fr, rpm):
 
 def simulate(bearing="7005C", design=None, condition: Condition | None = None, *,
              fa=None, fr=None, rpm=None, duration: float | None = None, settle: float | None = None,
-             seed: int = 0, rtol: float = 1e-5, progress: bool = False, wall_limit_s: float = 3600.0,
+             seed: int = 0, rtol: float | None = None, progress: bool = False, wall_limit_s: float = 3600.0,
              gravity: bool = True, friction: bool = True, damping: bool = True,
              n_strips: int | None = None, n_patch: int | None = None, h_max: float | None = None,
              max_steps: int | None = None, initial: InitialState | None = None,
-             physics: PhysicsOptions | None = None) -> SimulationResult:
+             physics: PhysicsOptions | None = None, fidelity: str | None = None) -> SimulationResult:
     """Simulate a bearing with a dynamic cage.
 
     bearing: catalogue name or `Bearing`; design: `WindowDesign`, `CrownDesign`
@@ -95,10 +96,18 @@ def simulate(bearing="7005C", design=None, condition: Condition | None = None, *
     this bearing's manufacturing scatter (docs/MODEL.md); initial: an `InitialState` imposing
     the cage's initial offset and whirl; physics: `PhysicsOptions` switching mechanisms off
     (ablation; `PhysicsOptions.version1()` is the first model). A run that diverges returns
-    status "failed" with a reason; bad input raises `InputError`.
+    status "failed" with a reason; bad input raises `InputError`. fidelity: ``reference`` (default),
+    ``screen`` or a rung of `cage_env.fidelity.LADDER`: its tolerance (unless rtol is given), its
+    run-length rule (unless duration is given) and its physics switches (unless physics is given).
     """
     b, design, condition = _resolve(bearing, design, condition, fa, fr, rpm)
-    duration, settle, _ = run_budget(b, condition, duration, settle)
+    fid_name, rung = resolve_fidelity(fidelity, family_of(b))
+    given = {"duration": duration is not None, "settle": settle is not None, "rtol": rtol is not None,
+             "physics": physics is not None}
+    duration, settle, _ = run_budget(b, condition, duration, settle, rule=rung.run_length)
+    rtol = rung.rtol if rtol is None else rtol
+    if physics is None and rung.physics:
+        physics = PhysicsOptions.parse(rung.physics)
     opts = RunOptions(duration=duration, settle=settle, seed=seed, rtol=rtol)
     settle_s = opts.settle
     kw = {}
@@ -119,6 +128,9 @@ def simulate(bearing="7005C", design=None, condition: Condition | None = None, *
     res.meta["inputs"].update(rtol=opts.rtol, initial=None if initial is None else
                               {"offset": initial.offset, "angle_deg": initial.angle_deg, "whirl": initial.whirl},
                               physics=model.extra["physics"].changes())
+    # what the fidelity set and what the caller overrode (the run length, the tolerance, the model)
+    res.meta["fidelity"] = fid_name
+    res.meta["rung"] = dict(rung.as_dict(), overridden=[k for k, v in given.items() if v])
     return res
 
 

@@ -27,7 +27,12 @@ def register(sub) -> None:
     add_design_flags(s)
     add_condition_flags(s)
     add_run_flags(s)
-    s.add_argument("--rtol", type=float, default=1e-5, help="integrator relative tolerance (default 1e-5)")
+    s.add_argument("--rtol", type=float, default=None,
+                   help="integrator relative tolerance (default: the fidelity's, 1e-5 at reference)")
+    s.add_argument("--fidelity", default="reference", metavar="NAME",
+                   help="reference (default: the full model at rtol 1e-5 and the run-length rule), screen (the "
+                        "cheapest fidelity the fidelity study accepted) or a rung of the fidelity ladder; "
+                        "--duration and --rtol override its run length and tolerance")
     s.add_argument("--initial-offset", default=None, metavar="F[,ANGLE_DEG]",
                    help="initial cage-centre offset: fraction of the radial guide clearance (window) or of Cp "
                         "(crown), direction in degrees from the radial load toward the rotation")
@@ -99,10 +104,14 @@ def _cmd_simulate(args) -> None:
     design = design_from_args(args, bearing)
     cond = Condition(fa=args.fa, fr=args.fr, rpm=args.rpm)
     initial = InitialState.parse(args.initial_offset, args.initial_whirl)
-    duration, settle = resolve_run_length(bearing, cond, args.duration, args.settle)
-    physics = PhysicsOptions.parse(args.physics)
-    res = simulate(bearing, design, cond, duration=duration, settle=settle, seed=args.seed,
-                   rtol=args.rtol, initial=initial, physics=physics, progress=not args.json and sys.stderr.isatty())
+    from ..families import family_of
+    from ..fidelity import resolve
+    _, rung = resolve(args.fidelity, family_of(bearing))
+    resolve_run_length(bearing, cond, args.duration, args.settle, rule=rung.run_length)   # checks, and its note
+    physics = PhysicsOptions.parse(args.physics) if args.physics is not None else None
+    res = simulate(bearing, design, cond, duration=args.duration, settle=args.settle, seed=args.seed,
+                   rtol=args.rtol, initial=initial, physics=physics, fidelity=args.fidelity,
+                   progress=not args.json and sys.stderr.isatty())
     if args.save:
         res.save(args.save)
     if args.json:

@@ -38,12 +38,12 @@ def add_run_flags(p, duration_default=None, settle_default=None, duration_help=N
                                        f"revolutions, scaled down with a note for a shorter --duration")
 
 
-def resolve_run_length(family_or_bearing, condition, duration, settle) -> tuple[float, float]:
-    """(duration, settle) in s by the run-length rule (`cage_env.families.run_budget`); its note,
-    if any, on stderr."""
+def resolve_run_length(family_or_bearing, condition, duration, settle, rule=None) -> tuple[float, float]:
+    """(duration, settle) in s by the run-length rule (`cage_env.families.run_budget`; `rule` a
+    fidelity's instead of the family's); its note, if any, on stderr."""
     from ..families import run_budget
     from .output import say_note
-    budget = run_budget(family_or_bearing, condition, duration, settle)
+    budget = run_budget(family_or_bearing, condition, duration, settle, rule=rule)
     say_note(budget.note)
     return budget.duration_s, budget.settle_s
 

@@ -291,17 +291,20 @@ def patch_traction(P, I, pxg, pyg, pwg, F, a, b, rx, c_film, c_soft,
     return fx, fy, fz, mbx, mby, mbz, mcx, mcy, mcz, full, asp, loss
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
-def pocket_contact(P, I, pxg, pyg, pwg, j, shape, rb, vimp, aux, cst,
-                   pcx, pcy, pcz, erx, ery, erz, etx, ety, etz, ezx, ezy, ezz,
-                   bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
-                   ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz):
-    """Ball j in its pocket (centre pc, axes e_r, e_t, e_z; shape code `shape`).
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def pocket_contact(P, I, pxg, pyg, pwg, j, shape, rb, vimp, aux, cst, frame, ball, cage):
+    """Ball j in its pocket of shape code `shape`; frame: the pocket's centre and axes
+    (`pocket_frame`); ball: its position, velocity and angular velocity (9); cage: its centre of
+    mass, velocity and angular velocity (9). (Tuples rather than scalars: a call with more than
+    30 arguments compiles to a star-call, which numba cannot inline.)
 
     Returns force (3) and moment (3) on the ball, force (3) and moment (3) on the cage about
     its centre of mass, and the power dissipated (damping and shear). Fills aux[j] (total and
     driving force, the largest contact's location and patch, wear rates) and the penetration and
     its rate of each wall in cst (−1 where a wall does not exist)."""
+    pcx, pcy, pcz, erx, ery, erz, etx, ety, etz, ezx, ezy, ezz = frame
+    bx, by, bz, vbx, vby, vbz, wbx, wby, wbz = ball
+    ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz = cage
     Z = I[L.I_Z]
     cp = 0.5 * P[L.DP] - rb
     dx = bx - pcx

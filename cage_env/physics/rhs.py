@@ -177,12 +177,10 @@ def rhs(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, dydt, aux,
         aux[j, L.AUX_AO] = math.atan2(r[10], r[9]) if r[6] > 0.0 else 0.0
         pl_j += r[12]
         # pocket j
-        (pcx, pcy, pcz, erx, ery, erz, etx, ety, etz, ezx, ezy, ezz) = pocket_frame(
-            pk, j, cth, sth, t00, t01, t02, t10, t11, t12, t20, t21, t22, ccx, ccy, ccz, P[L.GC_X], P[L.GC_Y])
-        p = pocket_contact(P, I, pxg, pyg, pwg, j, shapes[j], rb, vimp, aux, cst,
-                           pcx, pcy, pcz, erx, ery, erz, etx, ety, etz, ezx, ezy, ezz,
-                           bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
-                           ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz)
+        frame = pocket_frame(pk, j, cth, sth, t00, t01, t02, t10, t11, t12, t20, t21, t22, ccx, ccy, ccz,
+                             P[L.GC_X], P[L.GC_Y])
+        p = pocket_contact(P, I, pxg, pyg, pwg, j, shapes[j], rb, vimp, aux, cst, frame,
+                           (bx, by, bz, vbx, vby, vbz, wbx, wby, wbz), (ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz))
         fbx += p[0]
         fby += p[1]
         fbz += p[2]

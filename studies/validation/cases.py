@@ -3,6 +3,7 @@ an optional kick (the settled cage's centre displaced, then followed while it re
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -57,8 +58,13 @@ def simulate_case(spec: dict):
     initial = InitialState(**init) if init else None
     rtol = float(spec.get("rtol", 1e-5))
     if not spec.get("kick"):
+        # the whole evaluation's CPU, all threads, with the kernels already loaded (the fidelity study)
+        from cage_env.simulate import warm_up
+        warm_up()
+        cpu0 = time.process_time()
         res = simulate(b, design, cond, duration=spec["duration"], settle=spec["settle"], seed=spec["seed"],
-                       initial=initial, physics=physics, rtol=rtol)
+                       initial=initial, physics=physics, rtol=rtol, fidelity=spec.get("fidelity"))
+        res.meta["process_cpu_s"] = time.process_time() - cpu0
         extra = {}
         if res.ok and spec.get("subwindow_revs"):
             extra["drift_by_subwindow"] = drift_by_subwindow(res, spec, cage_rev_s(b, spec["rpm"]))
@@ -144,7 +150,7 @@ def recovery_time(t: np.ndarray, gxy: np.ndarray, settled: np.ndarray, rev_s: fl
 
 def _fields(res, spec, extra):
     small, more = runner.reduce_series(res.series, spec["settle"])
-    meta = {k: res.meta.get(k) for k in ("wall_s", "cpu_s", "steps", "rhs_evals", "omega_th_rpm", "version",
-                                         "physics_version", "failure_kind")}
+    meta = {k: res.meta.get(k) for k in ("wall_s", "cpu_s", "process_cpu_s", "steps", "rhs_evals", "omega_th_rpm",
+                                         "version", "physics_version", "failure_kind", "fidelity")}
     fields = {"metrics": {k: float(v) for k, v in res.metrics.items()}, "extra": dict(more, **extra), "meta": meta}
     return res.status, res.reason, fields, small

@@ -1,6 +1,7 @@
-"""`cage-env validate STUDY --out DIR`: the model-property studies (registered by `cage_env.cli_more`).
+"""`cage-env validate STUDY --out DIR`: the model-property studies and the fidelity study.
 
     cage-env validate forgetting --family window --out runs/validate/window [--workers 2] [--list]
+    cage-env validate fidelity --family window --out runs/fid/window --stage pilot|choose|confirm [--rungs A,B]
 
 Finished cases are kept in DIR/cases and skipped on a rerun; DIR/<study>_<family>.json is the
 analysis of every finished case of the plan (and DIR/<study>_<family>.png its figure, where the
@@ -20,6 +21,11 @@ def register(sub) -> None:
     s.add_argument("--out", required=True, help="output folder (cases/ and <study>.json)")
     s.add_argument("--workers", type=int, default=2, help="worker processes (0 = in this process)")
     s.add_argument("--list", action="store_true", help="print the planned case ids and exit")
+    s.add_argument("--stage", choices=("pilot", "choose", "confirm", "all"), default="all",
+                   help="fidelity study only: its stage (default all three, in order)")
+    s.add_argument("--rungs", default=None, metavar="A,B",
+                   help="fidelity study only: the rungs of the choose and confirm stages beside the reference "
+                        "(default the study's own choice)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_validate)
 
@@ -34,7 +40,14 @@ def cmd_validate(args) -> None:
     if not 0 <= args.workers <= 64:
         raise InputError("workers", f"expected 0 to 64 worker processes, got {args.workers}")
     plan, analyse = STUDIES[args.study]
-    specs = plan(args.out, args.family)
+    if args.study == "fidelity":
+        rungs = [r.strip() for r in args.rungs.split(",") if r.strip()] if args.rungs else None
+        stages = ("pilot", "choose", "confirm") if args.stage == "all" else (args.stage,)
+        specs = [s for st in stages for s in plan(args.out, args.family, stage=st, rungs=rungs)]
+    elif args.stage != "all" or args.rungs:
+        raise InputError("stage", "--stage and --rungs belong to the fidelity study")
+    else:
+        specs = plan(args.out, args.family)
     if args.list:
         for s in specs:
             print(s["case_id"])
@@ -45,6 +58,10 @@ def cmd_validate(args) -> None:
     result = {"study": args.study, "family": args.family, "counts": counts,
               "analysis": analyse([r for r in recs if r is not None])}
     Path(args.out, f"{args.study}_{args.family}.json").write_text(dumps(result))
+    if args.study == "fidelity":
+        from .fidelity import summary
+        result["summary"] = summary(result["analysis"])
+        Path(args.out, f"fidelity_{args.family}_summary.json").write_text(dumps(result["summary"]))
     from .figures import FIGURES
     if args.study in FIGURES:
         FIGURES[args.study](result["analysis"], args.family, Path(args.out, f"{args.study}_{args.family}.png"))

@@ -27,7 +27,7 @@ def _spec(family, case_id, out, settle_revs=SETTLE_REVS, window_revs=WINDOW_REVS
     rev = cage_rev_s(load_bearing(BEARINGS[family]), ref["rpm"])
     spec = {"study": "validation", "family": family, "case_id": f"{family}_{case_id}", "seed": int(seed),
             "settle": settle_revs * rev, "duration": (settle_revs + window_revs) * rev, "out": str(out), **ref}
-    for k in ("physics", "initial", "kick", "rtol", "bearing_overrides", "tag", "subwindow_revs"):
+    for k in ("physics", "initial", "kick", "rtol", "bearing_overrides", "tag", "subwindow_revs", "fidelity"):
         if k in kw and kw[k] is not None:
             spec[k] = kw[k]
     return spec
@@ -295,3 +295,16 @@ STUDIES = {
     "directions": (plan_directions, analyse_directions),
     "design-signal": (plan_design_signal, analyse_design_signal),
 }
+
+
+def plan_fidelity(out, family, **kw):
+    from .fidelity import plan_fidelity as plan
+    return plan(out, family, **kw)
+
+
+def analyse_fidelity(recs):
+    from .fidelity import analyse_fidelity as analyse
+    return analyse(recs)
+
+
+STUDIES["fidelity"] = (plan_fidelity, analyse_fidelity)
