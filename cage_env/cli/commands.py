@@ -101,8 +101,13 @@ def _cmd_simulate(args) -> None:
     initial = InitialState.parse(args.initial_offset, args.initial_whirl)
     duration, settle = resolve_run_length(bearing, cond, args.duration, args.settle)
     physics = PhysicsOptions.parse(args.physics)
-    res = simulate(bearing, design, cond, duration=duration, settle=settle, seed=args.seed,
-                   rtol=args.rtol, initial=initial, physics=physics, progress=not args.json and sys.stderr.isatty())
+    from ..progress import compile_simulator, progress_bar
+    compile_simulator()
+    tty = sys.stderr.isatty()
+    # simulate's own bar is tqdm, right on a terminal only; a log gets the time elapsed
+    with progress_bar(None, f"simulate {bearing.name} {design.family}", enabled=not args.json and not tty):
+        res = simulate(bearing, design, cond, duration=duration, settle=settle, seed=args.seed,
+                       rtol=args.rtol, initial=initial, physics=physics, progress=not args.json and tty)
     if args.save:
         res.save(args.save)
     if args.json:

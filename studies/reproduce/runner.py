@@ -149,9 +149,8 @@ def run_cases(specs: list[dict], out, workers: int = 2, retry_failed: bool = Fal
     cases_dir(out).mkdir(parents=True, exist_ok=True)
     bar = None
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(specs), initial=skipped, desc=f"reproduce {specs[0]['study']}", unit="case",
-                   file=sys.stderr, dynamic_ncols=True)
+        from cage_env.progress import progress_bar
+        bar = progress_bar(len(specs), f"reproduce {specs[0]['study']}", "case", initial=skipped)
     it = iter(todo)
     inflight = set()
     try:

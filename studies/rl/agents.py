@@ -79,9 +79,7 @@ def make_vec(env_id: str, kwargs: dict, n_envs: int, seed: int, vec: str):
         vec = "subproc" if kwargs.get("backend") == "sim" and n_envs > 1 else "dummy"
     fns = [EnvFactory(env_id, kwargs, seed, i) for i in range(int(n_envs))]
     if vec == "subproc":
-        from cage_env.simulate import warm_up
         from cage_env.workers import single_threaded_children
-        warm_up()
         with single_threaded_children():
             return SubprocVecEnv(fns, start_method="spawn"), vec
     return DummyVecEnv(fns), vec
@@ -101,11 +99,24 @@ def hyperparameters(algo: str, timesteps: int, n_envs: int) -> dict:
     raise InputError("algo", f"unknown {algo!r}; allowed {', '.join(ALGOS)}")
 
 
-def _progress_bar_available() -> bool:
-    """stable-baselines3's progress bar needs tqdm and rich (its ``extra``), which the lock does not
-    hold: without them ``learn(progress_bar=True)`` raises ImportError, so training goes on without it."""
-    import importlib.util
-    return all(importlib.util.find_spec(m) is not None for m in ("tqdm", "rich"))
+def _progress_callback(timesteps: int, desc: str):
+    """A callback that advances `cage_env.progress` by the environment steps (stable-baselines3's own
+    bar needs rich, which the lock does not hold, and is unreadable in a log)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from cage_env.progress import progress_bar
+
+    class Progress(BaseCallback):
+        def _on_training_start(self):
+            self.bar = progress_bar(int(timesteps), desc, "step")
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self):
+            self.bar.close()
+
+    return Progress()
 
 
 def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate", model=None, seed: int = 0,
@@ -130,16 +141,20 @@ def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate
     from cage_env.outputs import make_output_dir
     out = make_output_dir("out", out)
     torch.set_num_threads(1)          # small networks: one thread is fastest and reproducible
+    if backend == "sim":
+        from cage_env.progress import compile_simulator
+        compile_simulator()           # announced here, and loaded from the cache by subprocess workers
     venv, vec_used = make_vec(env_id, kwargs, n_envs, seed, vec)
     hp = hyperparameters(algo, timesteps, int(n_envs))
     cls = PPO if algo == "ppo" else SAC
     agent = cls("MlpPolicy", venv, seed=int(seed), verbose=0, tensorboard_log=str(out / "tb"), device="cpu", **hp)
     every = max(1, int(timesteps) // max(1, int(checkpoints)) // int(n_envs))
-    cb = CheckpointCallback(save_freq=every, save_path=str(out / "checkpoints"), name_prefix=algo)
+    cb = [CheckpointCallback(save_freq=every, save_path=str(out / "checkpoints"), name_prefix=algo)]
+    if progress:
+        cb.append(_progress_callback(timesteps, f"rl train {algo} {env}"))
     t0 = time.perf_counter()
     try:
-        agent.learn(total_timesteps=int(timesteps), callback=cb, progress_bar=progress and _progress_bar_available(),
-                    tb_log_name=algo)
+        agent.learn(total_timesteps=int(timesteps), callback=cb, tb_log_name=algo)
     finally:
         venv.close()
     wall = time.perf_counter() - t0

@@ -221,7 +221,7 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
                   progress: bool = True, report_only: bool = False) -> dict:
     import concurrent.futures as cf
     import multiprocessing as mp
-    from cage_env.simulate import warm_up
+    from cage_env.progress import compile_simulator
     from cage_env.workers import single_threaded_children
     from .evaluate import reference_conditions
     from cage_env.families import get_family
@@ -253,12 +253,12 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
     jobs = [(m, ci, s) for s in range(seeds) for ci in idx for m in methods]
     if report_only:
         return _report(family, out, budget, seeds, timesteps, duration, settle, conds, idx, t_jobs, jobs)
-    warm_up()
+    compile_simulator()
     ctx = mp.get_context("spawn")
     bar = None
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(t_jobs) + len(jobs), desc=f"rl benchmark {family}", unit="job", file=sys.stderr)
+        from cage_env.progress import progress_bar
+        bar = progress_bar(len(t_jobs) + len(jobs), f"rl benchmark {family}", "job")
     traces = {}
     with single_threaded_children():
         with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=ctx) as ex:

@@ -98,7 +98,8 @@ def _cmd_evaluate(args) -> None:
     from cage_env.cli import emit_json
     from .evaluate import evaluate_policy
     _positive("duration", args.duration)
-    r = evaluate_policy(args.policy, args.episodes, args.backend, args.duration, model=args.model)
+    r = evaluate_policy(args.policy, args.episodes, args.backend, args.duration, model=args.model,
+                        progress=not args.json)
     if args.json:
         emit_json(r)
         return

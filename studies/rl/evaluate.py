@@ -77,9 +77,10 @@ class Scorer:
 
 
 def policy_trace(policy, cfg: dict, condition: dict, budget: int, *, backend: str = "sim", duration: float | None = None,
-                 settle=None, model=None, seed: int = 0, max_episodes: int | None = None) -> list[dict]:
+                 settle=None, model=None, seed: int = 0, max_episodes: int | None = None, on_record=None) -> list[dict]:
     """Run `policy` on `condition` until `budget` evaluations: the first episode deterministic,
-    the later ones sampled from the policy (a deterministic policy would repeat itself)."""
+    the later ones sampled from the policy (a deterministic policy would repeat itself).
+    `on_record()` is called after each evaluation kept."""
     import gymnasium as gym
     import cage_env.envs  # noqa: F401
     kw = {"mode": "refine", "max_steps": int(cfg["env_kwargs"].get("max_steps", 10)), "backend": backend}
@@ -104,6 +105,8 @@ def policy_trace(policy, cfg: dict, condition: dict, budget: int, *, backend: st
         seen.add(key)
         trace.append({"design": dict(info["design"]), "metrics": dict(info.get("metrics", {})),
                       "status": info.get("status")})
+        if on_record is not None:
+            on_record()
 
     episodes = 0
     limit = max_episodes or 20 * int(budget) + 10
@@ -124,10 +127,11 @@ def policy_trace(policy, cfg: dict, condition: dict, budget: int, *, backend: st
 
 
 def evaluate_policy(path, episodes: int = 1, backend: str = "sim", duration: float | None = None, settle=None,
-                    model=None, conditions=None) -> dict:
+                    model=None, conditions=None, progress: bool = False) -> dict:
     """Scalar and per-objective results of a trained policy on the reference conditions: each
     episode is `max_steps` proposals from the initial design; reported per condition are the
-    initial design's scalar objective, the best found and the per-objective values of the best."""
+    initial design's scalar objective, the best found and the per-objective values of the best.
+    `progress`: lines on stderr per evaluation (simulator backend only: the surrogate is fast)."""
     from cage_env.objectives import OBJECTIVE_NAMES
     from .agents import load_policy
     if not 1 <= int(episodes) <= 1000:
@@ -138,10 +142,17 @@ def evaluate_policy(path, episodes: int = 1, backend: str = "sim", duration: flo
     conds = reference_conditions(fam) if conditions is None else conditions
     steps = int(cfg["env_kwargs"].get("max_steps", 10))
     out = []
+    budget = int(episodes) * (steps + 1)
+    show = progress and backend == "sim"
+    if show:
+        from cage_env.progress import compile_simulator
+        compile_simulator()
+    from cage_env.progress import progress_bar
+    bar = progress_bar(len(conds) * budget, f"rl evaluate {cfg['algo']} {fam}", "evaluation", enabled=show)
     for c in conds:
-        budget = int(episodes) * (steps + 1)
         tr = policy_trace(policy, cfg, c, budget, backend=backend, duration=duration, settle=settle, model=model,
-                          max_episodes=int(episodes))
+                          max_episodes=int(episodes), on_record=bar.update)
+        bar.update(budget - len(tr))            # a condition that ran out of episodes before its budget
         scal = [scorer.scalar(r) for r in tr]
         i = int(np.argmin(scal)) if scal else None
         best = tr[i] if i is not None else None
@@ -154,6 +165,7 @@ def evaluate_policy(path, episodes: int = 1, backend: str = "sim", duration: flo
                     "best_objectives": per, "best_design": None if best is None else best["design"],
                     "best_metrics": None if best is None else best["metrics"],
                     "hypervolume": scorer.histories(tr)["hypervolume"][-1] if tr else 0.0})
+    bar.close()
     finite = [r["best_scalar"] for r in out if r["best_scalar"] is not None and math.isfinite(r["best_scalar"])]
     init = [r["initial_scalar"] for r in out if r["initial_scalar"] is not None and math.isfinite(r["initial_scalar"])]
     return {"policy": str(path), "env_id": cfg["env_id"], "algo": cfg["algo"], "backend": backend,

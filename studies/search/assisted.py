@@ -232,9 +232,8 @@ def run_assisted(cfg, n_calls: int, workers: int = 1, progress: bool = False, ba
     done = 0
     bar = None
     if progress and n_calls > 0:
-        from tqdm import tqdm
-        bar = tqdm(total=int(n_calls), desc=f"assisted {cfg.study_name}", unit="sim", file=sys.stderr,
-                   dynamic_ncols=True)
+        from cage_env.progress import progress_bar
+        bar = progress_bar(int(n_calls), f"assisted {cfg.study_name}", "sim")
     entropy = np.random.SeedSequence().entropy if cfg.seed is None else int(cfg.seed)
     try:
         while done < n_calls:

@@ -214,7 +214,7 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
     import concurrent.futures as cf
     import multiprocessing as mp
     from dataclasses import asdict
-    from cage_env.simulate import warm_up
+    from cage_env.progress import compile_simulator
     from cage_env.workers import single_threaded_children
     from cage_env.outputs import make_output_dir
     out = make_output_dir("out", out)
@@ -241,11 +241,11 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
         for j in jobs:
             results[j[0]][j[1]] = report_job(dataclasses.asdict(cfgs[j]), int(budget))
         return _finish(out, results, budget, fa, fr, rpm, duration, settle, seeds, partial=True)
-    warm_up()
+    compile_simulator()
     bar = None
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(jobs), desc="search benchmark", unit="run", file=sys.stderr)
+        from cage_env.progress import progress_bar
+        bar = progress_bar(len(jobs), "search benchmark", "run")
     with single_threaded_children():
         with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=mp.get_context("spawn")) as ex:
             futs = {ex.submit(run_job, asdict(cfgs[j]), int(budget)): j for j in jobs}

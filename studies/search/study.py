@@ -471,10 +471,13 @@ def run_search(cfg: SearchConfig, n_trials: int, workers: int = 1, progress: boo
         sys.stderr.write(f"cage-env: note: {len(reaped)} trial(s) of a process that died ({', '.join(map(str, reaped))}) "
                          f"marked failed; their parameters run again\n")
     shares = split(n_trials, workers) if n_trials > 0 else []
+    if cfg.backend == "sim" and n_trials > 0:
+        from cage_env.progress import compile_simulator
+        compile_simulator()
     bar = None
     if progress and n_trials > 0:
-        from tqdm import tqdm
-        bar = tqdm(total=n_trials, desc=f"search {cfg.study_name}", unit="trial", file=sys.stderr, dynamic_ncols=True)
+        from cage_env.progress import progress_bar
+        bar = progress_bar(n_trials, f"search {cfg.study_name}", "trial")
     counts = {"ok": 0, "infeasible": 0, "failed": 0}
     guard = FailureGuard(f"search {cfg.study_name!r}")
 
@@ -502,12 +505,9 @@ def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
     import multiprocessing as mp
     import queue as queue_mod
     import signal
-    # Check the input, create the study and warm the numba cache once before the workers start.
+    # Check the input and create the study once before the workers start (run_search warmed the numba cache).
     n_existing = len(open_study(cfg).study.get_trials(deepcopy=False))
     make_search_evaluator(cfg, _bearing(cfg))
-    if cfg.backend == "sim":
-        from cage_env.simulate import warm_up
-        warm_up()
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     stop_event = ctx.Event()

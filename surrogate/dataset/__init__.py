@@ -68,7 +68,7 @@ def specs_for(store: DatasetStore, frame, source: str = "sobol") -> list[dict]:
 def execute(store: DatasetStore, specs: list[dict], workers: int = 1, scheduler: str | None = None,
             progress: bool = True, label: str = "build") -> dict:
     """Run `specs` into `store`; returns the build record (also appended to the manifest)."""
-    from tqdm import tqdm
+    from cage_env.progress import progress_bar
     from .runner import make_executor, run_all
     rec = {"kind": label, "started": _now(), "to_run": len(specs), "finished": 0, "failed": 0,
            "interrupted": False}
@@ -85,8 +85,7 @@ def execute(store: DatasetStore, specs: list[dict], workers: int = 1, scheduler:
             failed[0] += 1
         guard.record("ok" if row["status"] == "ok" else "failed", row.get("reason", ""))
 
-    bar = tqdm(total=len(specs), desc=f"dataset {label}", unit="run", file=sys.stderr, disable=not progress,
-               mininterval=1.0, dynamic_ncols=True)
+    bar = progress_bar(len(specs), f"dataset {label}", "run", enabled=progress)
     try:
         if specs:
             with make_executor(workers, scheduler) as (ex, slots, desc):

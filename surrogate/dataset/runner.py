@@ -1,7 +1,7 @@
 """Run simulations on a `concurrent.futures`-style executor and store them as they finish.
 
 - local (default): `ProcessPoolExecutor` with the spawn start method, K workers. The parent
-  warms the numba cache (`cage_env.simulate.warm_up()`) first so that the workers load the
+  warms the numba cache (`cage_env.progress.compile_simulator()`) first so that the workers load the
   compiled kernels instead of compiling them; NUMBA_NUM_THREADS, OMP_NUM_THREADS,
   MKL_NUM_THREADS (and OPENBLAS_NUM_THREADS) are 1 in the workers' environment from the
   start (set in the parent's environment while the pool lives and again by the worker
@@ -120,11 +120,11 @@ def make_executor(workers: int = 1, scheduler: str | None = None):
             client.close()
         return
     workers = int(workers)
+    from cage_env.progress import compile_simulator
+    compile_simulator()             # here, announced, and not once per worker
     if workers <= 0:
         yield SerialExecutor(), 1, {"executor": "serial", "workers": 0}
         return
-    from cage_env.simulate import warm_up
-    warm_up()
     import multiprocessing as mp
     with single_threaded_children():
         ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
