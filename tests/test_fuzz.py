@@ -883,7 +883,7 @@ def test_mutated_bearing_files_exit_0_or_refuse_naming_the_field(fixtures, case)
 def test_rl_train_without_the_progress_bar_extra(tmp_path, monkeypatch):
     """Found while sizing the fuzzer's examples: `rl train` without --json asked stable-baselines3 for its progress bar,
     which needs tqdm and rich (not in the lock): an ImportError traceback after the environment was
-    built. Training now goes on without the bar."""
+    built. Training now shows cage-env's own progress, which needs neither."""
     import importlib.util
     real_find = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "rich" else real_find(name, *a))
