@@ -194,7 +194,10 @@ def plot(result: dict, hist: dict, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=90)
+    from matplotlib.ticker import MaxNLocator
+    from cage_env.families import get_family
+    from cage_env.plots import conditions_text
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), dpi=90, layout="constrained")
     for m in result["methods"]:
         H = [h for k, h in hist.items() if k[0] == m]
         for ax, key in zip(axes, ("best_scalar", "hypervolume")):
@@ -205,13 +208,16 @@ def plot(result: dict, hist: dict, path) -> None:
             A = np.array([r[:n] for r in rows], float)
             A[~np.isfinite(A)] = np.nan
             ax.plot(np.arange(1, n + 1), np.nanmean(A, axis=0), label=m)
-    axes[0].set_ylabel("best scalar objective so far (mean over conditions, seeds)")
-    axes[1].set_ylabel("hypervolume so far")
+    axes[0].set_ylabel("best scalar objective so far (normalised, lower is better)")
+    axes[1].set_ylabel("hypervolume so far (normalised, at most 1)")
     for ax in axes:
-        ax.set_xlabel("simulator evaluations")
+        ax.set_xlabel("simulator evaluations (-)")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
+    fam = result["family"]
+    fig.suptitle(f"{get_family(fam).bearing} {fam} cage, {conditions_text(result['conditions'])}: RL agents and "
+                 f"searches, mean over conditions and {result['seeds']} seed(s)", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
 

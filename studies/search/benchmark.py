@@ -178,7 +178,9 @@ def plot(summary: dict, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=90)
+    from matplotlib.ticker import MaxNLocator
+    from cage_env.plots import condition_text
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=90, layout="constrained")
     for m, r in summary["methods"].items():
         H = [h for h in r["histories"] if h]
         if not H:
@@ -189,11 +191,14 @@ def plot(summary: dict, path) -> None:
         ax.plot(x, A.mean(axis=0), label=f"{m} ({len(H)} seeds)")
         ax.fill_between(x, A.min(axis=0), A.max(axis=0), alpha=0.15)
     ax.axhline(summary["target_hypervolume"], color="0.4", ls=":", lw=1, label="95 % of best")
-    ax.set_xlabel("simulator calls")
-    ax.set_ylabel("hypervolume (normalised objectives)")
+    ax.set_xlabel("simulator calls (-)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("hypervolume (normalised, at most 1)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
+    c = summary["condition"]
+    case = f"{summary['bearing']} window cage, {condition_text(c['fa'], c['fr'], c['rpm'])}"
+    ax.set_title(f"{case}\nsearch methods: hypervolume against simulator calls", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
 

@@ -164,7 +164,7 @@ def write_outputs(out_dir, study, normaliser, summary: dict) -> dict:
     hist = hypervolume_history(ok, normaliser)
     for name, fn in (("pareto_scatter.png", lambda p: _plot_pareto(p, ok, summary, normaliser)),
                      ("hypervolume_history.png", lambda p: _plot_hv(p, hist, summary)),
-                     ("param_importances.png", lambda p: _plot_importances(p, study, ok, normaliser))):
+                     ("param_importances.png", lambda p: _plot_importances(p, study, ok, normaliser, summary))):
         try:
             note = fn(d / name)
         except Exception as exc:  # noqa: BLE001 - one plot must not cost the others
@@ -181,8 +181,19 @@ def write_outputs(out_dir, study, normaliser, summary: dict) -> dict:
     return {"files": files, "notes": notes}
 
 
+def _case(summary: dict) -> str:
+    """'7005C window cage, Fa 50 N, Fr 100 N, 3000 r/min' of a search (its study name without a condition)."""
+    from cage_env.plots import condition_text
+    c = summary.get("condition")
+    if not c:
+        return summary["study"]
+    return f"{c['bearing']} {c['family']} cage, {condition_text(c['fa_N'], c['fr_N'], c['rpm'])}"
+
+
 def _plot_pareto(path, ok, summary, normaliser):
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+    from cage_env.plots import axis_label
     keys = normaliser.keys
     k = len(keys)
     front = {p["trial"] for p in summary["pareto"]}
@@ -191,47 +202,49 @@ def _plot_pareto(path, ok, summary, normaliser):
     pairs = [(i, j) for i in range(k) for j in range(i + 1, k)] or [(0, None)]
     ncol = min(3, len(pairs))
     nrow = math.ceil(len(pairs) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow), squeeze=False, layout="constrained")
     for ax, (i, j) in zip(axes.flat, pairs):
         if j is None:
             x = np.array([t.number for t in ok])
             ax.scatter(x[~is_front], V[~is_front, 0], s=14, c="0.6", label="evaluated")
             ax.scatter(x[is_front], V[is_front, 0], s=26, c="tab:red", label="best")
-            ax.set_xlabel("trial")
-            ax.set_ylabel(keys[0])
+            ax.set_xlabel("trial number (-)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.set_ylabel(axis_label(keys[0]))
         else:
             ax.scatter(V[~is_front, i], V[~is_front, j], s=14, c="0.6", label="evaluated")
             ax.scatter(V[is_front, i], V[is_front, j], s=26, c="tab:red", label="Pareto front")
-            ax.set_xlabel(keys[i])
-            ax.set_ylabel(keys[j])
+            ax.set_xlabel(axis_label(keys[i]))
+            ax.set_ylabel(axis_label(keys[j]))
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(pairs):]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=8)
-    fig.suptitle(f"{summary['study']}: {summary['n_complete']} evaluated designs, "
+    fig.suptitle(f"{_case(summary)}: {summary['n_complete']} evaluated designs, "
                  f"{len(front)} on the front (all objectives)", fontsize=10)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def _plot_hv(path, hist, summary):
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 3.8))
+    from matplotlib.ticker import MaxNLocator
+    fig, ax = plt.subplots(figsize=(6, 3.8), layout="constrained")
     if hist:
         h = np.array(hist)
         ax.step(h[:, 0], h[:, 1], where="post", color="tab:blue")
         ax.plot(h[:, 0], h[:, 1], ".", color="tab:blue", ms=4)
-    ax.set_xlabel("trial number")
-    ax.set_ylabel("hypervolume (normalised objectives)")
-    ax.set_title(f"{summary['study']}: reference point {summary['reference_point']}", fontsize=9)
+    ax.set_xlabel("trial number (-)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("hypervolume (normalised, at most 1)")
+    ax.set_title(f"{_case(summary)}\nhypervolume of the feasible designs, reference point {summary['reference_point']}",
+                 fontsize=9)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def _plot_importances(path, study, ok, normaliser):
+def _plot_importances(path, study, ok, normaliser, summary):
     """fANOVA importances of the parameters for each objective, on the feasible evaluated trials."""
     import optuna
     import matplotlib.pyplot as plt
@@ -251,16 +264,17 @@ def _plot_importances(path, study, ok, normaliser):
     params = sorted({p for v in imps.values() for p in v})
     if not params:
         return "param_importances.png skipped: no parameter varied"
-    fig, ax = plt.subplots(figsize=(6.5, 0.6 + 0.45 * len(params) * max(1, len(imps)) ** 0.5 + 1))
+    from cage_env.plots import axis_label
+    fig, ax = plt.subplots(figsize=(6.5, 0.6 + 0.45 * len(params) * max(1, len(imps)) ** 0.5 + 1),
+                           layout="constrained")
     h = 0.8 / len(imps)
     y = np.arange(len(params))
     for k, (key, v) in enumerate(imps.items()):
-        ax.barh(y + k * h - 0.4 + h / 2, [v.get(p, 0.0) for p in params], height=h, label=key)
+        ax.barh(y + k * h - 0.4 + h / 2, [v.get(p, 0.0) for p in params], height=h, label=axis_label(key))
     ax.set_yticks(y, params)
     ax.set_xlabel("importance (fANOVA, normalised per objective)")
-    ax.set_title(f"parameter importances, {len(ok)} feasible evaluated trials", fontsize=9)
+    ax.set_title(f"{_case(summary)}\nparameter importances, {len(ok)} feasible evaluated trials", fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="x")
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -157,7 +157,9 @@ def _parity(path, model, held, mean, lo, hi, specs, base_pred) -> None:
     names = [k for k in OBJECTIVES if k in names] + [k for k in names if k not in OBJECTIVES]
     nc = 4
     nr = max(1, -(-len(names) // nc))
-    fig, axes = plt.subplots(nr, nc, figsize=(4 * nc, 3.6 * nr), squeeze=False)
+    from cage_env.families import get_family
+    from cage_env.plots import axis_label, conditions_text
+    fig, axes = plt.subplots(nr, nc, figsize=(4 * nc, 3.6 * nr), squeeze=False, layout="constrained")
     for ax, k in zip(axes.flat, names):
         y = held[k].to_numpy(float)
         m = mean[k].to_numpy()
@@ -172,13 +174,17 @@ def _parity(path, model, held, mean, lo, hi, specs, base_pred) -> None:
             ax.set_xscale("log")
             ax.set_yscale("log")
         ax.plot([lo_, hi_], [lo_, hi_], "k--", lw=0.8)
-        ax.set_title(k, fontsize=9)
-        ax.set_xlabel("simulated")
-        ax.set_ylabel("predicted")
+        label = axis_label(k)
+        name, unit = label.rsplit(" (", 1)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(f"simulated ({unit}")
+        ax.set_ylabel(f"predicted ({unit}")
     for ax in list(axes.flat)[len(names):]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=6)
-    fig.suptitle(f"{model.family} surrogate, {len(held)} held-out runs", fontsize=10)
-    fig.tight_layout()
+    conds = ([{"fa": float(r.fa), "fr": float(r.fr), "rpm": float(r.rpm)} for r in held[["fa", "fr", "rpm"]].itertuples()]
+             if {"fa", "fr", "rpm"} <= set(held.columns) else [])
+    fig.suptitle(f"{get_family(model.family).bearing} {model.family} cage surrogate, {len(held)} held-out runs"
+                 + (f", {conditions_text(conds)}" if conds else ""), fontsize=10)
     fig.savefig(path, dpi=80)
     plt.close(fig)
