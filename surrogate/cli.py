@@ -62,7 +62,7 @@ def register_surrogate(sub) -> None:
     e.set_defaults(func=_cmd_evaluate)
     p = ssub.add_parser("predict", help="mean and standard deviation of the metrics for one design and condition")
     p.add_argument("--model", default=None, help="model directory (default: the shipped model of the bearing's family)")
-    add_design_flags(p)
+    add_design_flags(p, seed=False)      # no run is made: the model answers for the seed of its training runs
     p.set_defaults(bearing=None)
     add_condition_flags(p)
     p.add_argument("--strict", action="store_true",
@@ -282,10 +282,6 @@ def _cmd_predict(args):
     if problems:
         sys.stderr.write("cage-env: warning: outside the model's training data, the prediction extrapolates "
                          "(--strict refuses): " + "; ".join(t for _, t in problems) + "\n")
-    trained_seed = model.meta.get("dataset", {}).get("seed")
-    if trained_seed is not None and args.seed != trained_seed:
-        sys.stderr.write(f"cage-env: warning: the model was trained on runs of simulator seed {trained_seed}; "
-                         f"--seed {args.seed} does not change its prediction\n")
     out = model.predict_with_std(design, cond)
     out["extrapolation"] = [t for _, t in problems]
     if args.json:

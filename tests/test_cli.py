@@ -41,3 +41,13 @@ def test_loads_default_to_zero():
     """The README's crown example gives no --fa: an absent load is zero, not an error."""
     args = build_parser(["simulate"]).parse_args(["simulate", "--bearing", "6207", "--fr", "2000", "--rpm", "20000"])
     assert args.fa == 0.0 and args.fr == 2000.0
+
+
+def test_surrogate_predict_has_no_seed():
+    """No run is made: a seed would change nothing, so the flag is not offered."""
+    p = subprocess.run([sys.executable, "-m", "cage_env", "surrogate", "predict", "--seed", "1"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "unrecognized arguments: --seed" in p.stderr
+    h = subprocess.run([sys.executable, "-m", "cage_env", "simulate", "--help"], capture_output=True, text=True,
+                       timeout=120).stdout
+    assert "manufacturing scatter" in " ".join(h.split()) and "jitter" not in h

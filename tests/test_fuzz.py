@@ -421,7 +421,7 @@ MODEL_DIRS = ["{MODEL}", f"{ROOT}/models/window", f"{ROOT}/models/crown", "{S}/a
 def cmd_surrogate_predict(draw):
     a = Argv(draw, "surrogate", "predict")
     a.opt("--model", st.sampled_from(MODEL_DIRS), 0.3)
-    window = design_flags(a)
+    window = design_flags(a, seed=False)
     condition_flags(a, window)
     a.switch("--strict")
     a.switch("--json", 0.5)

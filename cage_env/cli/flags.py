@@ -13,7 +13,7 @@ def add_condition_flags(p, rpm_default=3000.0):
 
 def add_design_flags(p, seed: bool = True):
     """--bearing, --layout (window), --crown (crown), --pocket-clearance, --guide-clearance and,
-    where a run is made, --seed."""
+    where a run is made (`seed`), --seed."""
     p.add_argument("--bearing", default="7005C", help="catalogue name (7005C, 6207) or a path to a bearing .toml")
     p.add_argument("--layout", default=None, help="window cage: preset (circle, rectangle, diamond, circle-rectangle, rectangle-diamond) or one letter C/R/D per pocket")
     p.add_argument("--crown", default=None, help="crown cage: R=..,H=..,L=..,Rz=.. (mm)")
@@ -23,7 +23,9 @@ def add_design_flags(p, seed: bool = True):
                    help="window cage: diametral guide clearance (mm): outer-ring land diameter minus cage outer "
                         "diameter, not halved")
     if seed:      # only where a run is made: geometry has no random input to seed
-        p.add_argument("--seed", type=int, default=0, help="initial cage offset and ball-phase jitter")
+        p.add_argument("--seed", type=int, default=0,
+                       help="draws the bearing's manufacturing scatter: ball diameters, cage imbalance direction, "
+                            "raceway waviness phases and pocket pitch errors")
 
 
 def add_run_flags(p, duration_default=None, settle_default=None, duration_help=None, settle_help=None):

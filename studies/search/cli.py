@@ -51,7 +51,8 @@ def register(sub) -> None:
     s.add_argument("--model", default=None, help="trained surrogate model (surrogate and assisted backends)")
     from cage_env.cli import add_run_flags
     add_run_flags(s)
-    s.add_argument("--sim-seed", type=int, default=0, help="the simulator's seed (initial cage offset and ball-phase jitter)")
+    s.add_argument("--sim-seed", type=int, default=0, help="the simulator's seed: draws the bearing's manufacturing scatter (ball "
+                                                                     "diameters, cage imbalance direction, raceway waviness phases, pocket pitch errors)")
     s.add_argument("--study", default=None, help="study name (default from bearing, family and condition)")
     s.add_argument("--storage", default=None,
                    help="journal file path (default runs/<study>.journal) or a database URL (postgresql://...)")

@@ -58,7 +58,8 @@ class SearchConfig:
     fa, fr in N, rpm in r/min, duration/settle in s (None: the run-length rule of the family
     record at this condition, `cage_env.families.run_budget`; `validate` puts the seconds in);
     seed: the sampler's seed (None: from the operating system); sim_seed: the simulator's seed
-    (the initial cage offset and ball-phase jitter)."""
+    (it draws the bearing's manufacturing scatter: ball diameters, cage imbalance direction,
+    raceway waviness phases and pocket pitch errors, `cage_env.model.build_model`)."""
     family: str = "window"
     bearing: str = "7005C"
     fa: float = 50.0

@@ -1,7 +1,7 @@
 """Seed replicates: how much of a metric's spread over a dataset the simulator seed sets.
 
-The simulator seed draws the initial cage offset and the ball-spacing jitter
-(`cage_env.model.build_model`). A dataset is built with one seed, so its metrics are a
+The simulator seed draws the bearing's manufacturing scatter: ball diameters, cage imbalance
+direction, raceway waviness phases and pocket pitch errors (`cage_env.model.build_model`). A dataset is built with one seed, so its metrics are a
 deterministic function of the inputs; but where a metric depends on the initial state
 (a transient not yet decayed at the end of a short run), a model of the inputs cannot
 explain that part. Rerunning the first `n` ok runs of a dataset (in Sobol order) with other
