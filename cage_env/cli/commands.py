@@ -91,6 +91,10 @@ def _cmd_report(args):
     print(crown_geometry(b, CrownDesign()).table())
 
 
+#: Results of the design's geometry that the simulator reports with the motion's metrics.
+GEOMETRY_KEYS = ("eccentricity_mm",)
+
+
 def _cmd_simulate(args) -> None:
     from ..catalogue import load_bearing
     from ..inputs import Condition, InitialState, PhysicsOptions
@@ -114,8 +118,15 @@ def _cmd_simulate(args) -> None:
         emit_json(res.to_json())
     else:
         print(f"status: {res.status} {res.reason}")
+        geometric = [k for k in res.metrics if k in GEOMETRY_KEYS]
+        print("motion results over the evaluation window (unit in the name's suffix; docs/MODEL.md):")
         for k, v in res.metrics.items():
-            print(f"  {k:28s} {v:12.5g}")
+            if k not in geometric:
+                print(f"  {k:33s} {v:12.5g}")
+        if geometric:
+            print("geometry of the design (not of the motion):")
+            for k in geometric:
+                print(f"  {k:33s} {res.metrics[k]:12.5g}")
         m = res.meta
         print(f"  wall {m['wall_s']:.2f} s (jit {m['jit_s']:.2f} s), {m['steps']} steps, {m['rhs_evals']} rhs evaluations")
     if res.status != "ok":

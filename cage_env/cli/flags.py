@@ -15,7 +15,9 @@ def add_design_flags(p, seed: bool = True):
     """--bearing, --layout (window), --crown (crown), --pocket-clearance, --guide-clearance and,
     where a run is made (`seed`), --seed."""
     p.add_argument("--bearing", default="7005C", help="catalogue name (7005C, 6207) or a path to a bearing .toml")
-    p.add_argument("--layout", default=None, help="window cage: preset (circle, rectangle, diamond, circle-rectangle, rectangle-diamond) or one letter C/R/D per pocket")
+    p.add_argument("--layout", default=None, help="window cage: preset (circle, rectangle, circle-rectangle, rectangle-diamond; diamond only where the "
+                        "bearing leaves room between the pockets, not on the 7005C: they overlap) or one letter "
+                        "C/R/D per pocket")
     p.add_argument("--crown", default=None, help="crown cage: R=..,H=..,L=..,Rz=.. (mm)")
     p.add_argument("--pocket-clearance", type=float, default=None,
                    help="radial pocket clearance Cp = (Dp - Dw)/2 (mm): pocket diameter minus ball diameter, halved")

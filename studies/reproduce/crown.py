@@ -202,7 +202,12 @@ def markdown_table(rows, keys=None) -> str:
         if int(r.get("seed") or 0) != 0:
             continue
         if r.get("status") != "ok":
-            lines.append(f"| {r['sweep']} | {r['value']:g} | {r['status']}: {r.get('reason', '')[:80]} |")
+            lines.append(f"| {r['sweep']} | {r['value']:g} | {r['status']}: {_cell(r.get('reason', ''))} |")
             continue
         lines.append(f"| {r['sweep']} | {r['value']:g} | " + " | ".join(f"{fg.finite(r.get(k)):.4g}" for k in keys) + " |")
     return "\n".join(lines)
+
+
+def _cell(text: str) -> str:
+    """A reason whole in a markdown table cell (a cut one hides what to change)."""
+    return " ".join(str(text).split()).replace("|", "/")

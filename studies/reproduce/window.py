@@ -314,8 +314,13 @@ def markdown_table(rows, keys=None) -> str:
         if int(r.get("seed") or 0) != 0:
             continue
         if r.get("status") != "ok":
-            lines.append(f"| {r['layout']} | {load_label(r['fa'], r['fr'])} | {r['status']}: {r.get('reason', '')[:80]} |")
+            lines.append(f"| {r['layout']} | {load_label(r['fa'], r['fr'])} | {r['status']}: {_cell(r.get('reason', ''))} |")
             continue
         lines.append(f"| {r['layout']} | {load_label(r['fa'], r['fr'])} | "
                      + " | ".join(f"{fg.finite(r.get(k)):.4g}" for k in keys) + " |")
     return "\n".join(lines)
+
+
+def _cell(text: str) -> str:
+    """A reason whole in a markdown table cell (a cut one hides what to change)."""
+    return " ".join(str(text).split()).replace("|", "/")
