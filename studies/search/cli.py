@@ -199,6 +199,7 @@ def cmd_search(args) -> None:
         for n in notes:
             print(f"note: {n}")
         if "://" not in cfg.storage:
-            print(f"dashboard: optuna-dashboard {cfg.storage}   (study {cfg.study_name!r})")
+            print(f"dashboard: optuna-dashboard {cfg.storage}   (study {cfg.study_name!r}; in the activated venv, "
+                  f"source .venv/bin/activate)")
     if interrupted:
         raise KeyboardInterrupt
