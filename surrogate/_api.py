@@ -18,7 +18,9 @@ def check_physics_version(version, what: str) -> bool:
     from cage_env.simulate import PHYSICS_VERSION
     if str(version) != str(PHYSICS_VERSION):
         warnings.warn(f"{what} was made with physics_version {version}, the simulator is physics_version "
-                      f"{PHYSICS_VERSION}; its numbers may not match the simulator", PhysicsVersionWarning,
+                      f"{PHYSICS_VERSION}; its numbers may not match the simulator. Rebuild on this physics: "
+                      f"cage-env dataset build --family FAMILY --out DATA && "
+                      f"cage-env surrogate train --data DATA --out MODEL", PhysicsVersionWarning,
                       stacklevel=3)
         return False
     return True

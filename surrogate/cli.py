@@ -247,7 +247,7 @@ def _load(path, family=None):
             warnings.simplefilter("always", PhysicsVersionWarning)
             model = load_model(path, family=family)
         for w in caught:
-            sys.stderr.write(f"cage-env: warning: {w.message}\n")
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)   # the command's: once each
         return model
     except FileNotFoundError as exc:
         raise InputError("model", str(exc)) from None

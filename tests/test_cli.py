@@ -51,3 +51,12 @@ def test_surrogate_predict_has_no_seed():
     h = subprocess.run([sys.executable, "-m", "cage_env", "simulate", "--help"], capture_output=True, text=True,
                        timeout=120).stdout
     assert "manufacturing scatter" in " ".join(h.split()) and "jitter" not in h
+
+
+def test_a_warning_is_printed_once_per_command(capsys):
+    import warnings
+    from cage_env.cli.app import _SHOWN, _one_line_warning
+    _SHOWN.clear()
+    for _ in range(3):
+        _one_line_warning(UserWarning("same cause"), UserWarning, "f.py", 1)
+    assert capsys.readouterr().err.count("same cause") == 1

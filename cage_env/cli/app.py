@@ -72,7 +72,14 @@ def check_args(args) -> None:
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning as one line on stderr (`warnings.showwarning` of the command line), without the
     source line Python prints after it."""
-    (file or sys.stderr).write(f"cage-env: warning: {message}\n")
+    text = f"cage-env: warning: {message}\n"
+    if text in _SHOWN:
+        return                # once per command: a loop that meets the same cause says it once
+    _SHOWN.add(text)
+    (file or sys.stderr).write(text)
+
+
+_SHOWN: set = set()
 
 
 def main(argv=None) -> int:
@@ -81,6 +88,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     import warnings
     warnings.showwarning = _one_line_warning
+    _SHOWN.clear()
     parser = build_parser(argv)
     for word in argv:
         # argparse (3.11) drops a value '--' given as --flag=--, leaving the flag an empty list
