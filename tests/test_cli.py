@@ -54,7 +54,6 @@ def test_surrogate_predict_has_no_seed():
 
 
 def test_a_warning_is_printed_once_per_command(capsys):
-    import warnings
     from cage_env.cli.app import _SHOWN, _one_line_warning
     _SHOWN.clear()
     for _ in range(3):
