@@ -109,8 +109,9 @@ class CrownDesign:
 @dataclass(frozen=True)
 class RunOptions:
     """duration: simulated time (s); settle: time discarded before metrics (s, default a
-    fraction of the duration, see `simulate`); seed: initial cage offset and ball-phase jitter;
-    rtol: integrator relative tolerance."""
+    fraction of the duration, see `simulate`); seed: draws the bearing's manufacturing scatter
+    (ball diameters, cage imbalance direction, raceway waviness phases, pocket pitch errors;
+    `model.build_model`); rtol: integrator relative tolerance."""
     duration: float = 0.5
     settle: float | None = None
     seed: int = 0

@@ -150,15 +150,14 @@ def run_model(model, duration, settle, progress=False, wall_limit_s=3600.0, h_ma
     delta_max = DELTA_MAX_FRAC * model.bearing.Dw
     h_bin_half = 0.5 * (model.bearing.cage.outer_diameter - model.bearing.cage.bore)
     args = model.kernel_args()
-    t0 = time.perf_counter()
     jit_s = _ensure_compiled()
     t_int = time.perf_counter()
     cpu_int = time.thread_time()          # CPU of this thread: what a shared machine does not inflate
     status = 0
     bar = None
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=N_CHUNKS, desc="simulate", unit="chunk", leave=False)
+        from .progress import progress_bar
+        bar = progress_bar(N_CHUNKS, "simulate", "chunk")
     reason = ""
     for k in range(1, N_CHUNKS + 1):
         t_stop = duration * k / N_CHUNKS

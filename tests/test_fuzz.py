@@ -421,7 +421,7 @@ MODEL_DIRS = ["{MODEL}", f"{ROOT}/models/window", f"{ROOT}/models/crown", "{S}/a
 def cmd_surrogate_predict(draw):
     a = Argv(draw, "surrogate", "predict")
     a.opt("--model", st.sampled_from(MODEL_DIRS), 0.3)
-    window = design_flags(a)
+    window = design_flags(a, seed=False)
     condition_flags(a, window)
     a.switch("--strict")
     a.switch("--json", 0.5)
@@ -883,7 +883,7 @@ def test_mutated_bearing_files_exit_0_or_refuse_naming_the_field(fixtures, case)
 def test_rl_train_without_the_progress_bar_extra(tmp_path, monkeypatch):
     """Found while sizing the fuzzer's examples: `rl train` without --json asked stable-baselines3 for its progress bar,
     which needs tqdm and rich (not in the lock): an ImportError traceback after the environment was
-    built. Training now goes on without the bar."""
+    built. Training now shows cage-env's own progress, which needs neither."""
     import importlib.util
     real_find = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "rich" else real_find(name, *a))

@@ -178,7 +178,9 @@ def plot(summary: dict, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=90)
+    from matplotlib.ticker import MaxNLocator
+    from cage_env.plots import condition_text
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=90, layout="constrained")
     for m, r in summary["methods"].items():
         H = [h for h in r["histories"] if h]
         if not H:
@@ -189,11 +191,14 @@ def plot(summary: dict, path) -> None:
         ax.plot(x, A.mean(axis=0), label=f"{m} ({len(H)} seeds)")
         ax.fill_between(x, A.min(axis=0), A.max(axis=0), alpha=0.15)
     ax.axhline(summary["target_hypervolume"], color="0.4", ls=":", lw=1, label="95 % of best")
-    ax.set_xlabel("simulator calls")
-    ax.set_ylabel("hypervolume (normalised objectives)")
+    ax.set_xlabel("simulator calls (-)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("hypervolume (normalised, at most 1)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
+    c = summary["condition"]
+    case = f"{summary['bearing']} window cage, {condition_text(c['fa'], c['fr'], c['rpm'])}"
+    ax.set_title(f"{case}\nsearch methods: hypervolume against simulator calls", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
 
@@ -214,7 +219,7 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
     import concurrent.futures as cf
     import multiprocessing as mp
     from dataclasses import asdict
-    from cage_env.simulate import warm_up
+    from cage_env.progress import compile_simulator
     from cage_env.workers import single_threaded_children
     from cage_env.outputs import make_output_dir
     out = make_output_dir("out", out)
@@ -241,11 +246,11 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
         for j in jobs:
             results[j[0]][j[1]] = report_job(dataclasses.asdict(cfgs[j]), int(budget))
         return _finish(out, results, budget, fa, fr, rpm, duration, settle, seeds, partial=True)
-    warm_up()
+    compile_simulator()
     bar = None
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(jobs), desc="search benchmark", unit="run", file=sys.stderr)
+        from cage_env.progress import progress_bar
+        bar = progress_bar(len(jobs), "search benchmark", "run")
     with single_threaded_children():
         with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=mp.get_context("spawn")) as ex:
             futs = {ex.submit(run_job, asdict(cfgs[j]), int(budget)): j for j in jobs}
