@@ -157,7 +157,8 @@ def run_model(model, duration, settle, progress=False, wall_limit_s=3600.0, h_ma
     bar = None
     if progress:
         from .progress import progress_bar
-        bar = progress_bar(N_CHUNKS, "simulate", "chunk")
+        family = "window" if isinstance(model.design, WindowDesign) else "crown"
+        bar = progress_bar(N_CHUNKS, f"simulate {model.bearing.name} {family}", "chunk")
     reason = ""
     for k in range(1, N_CHUNKS + 1):
         t_stop = duration * k / N_CHUNKS

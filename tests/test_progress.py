@@ -74,7 +74,7 @@ def _cli_stderr(*argv):
 
 def test_simulate_to_a_pipe_prints_plain_lines():
     err = _cli_stderr("simulate", "--duration", "0.02")
-    assert "simulate 7005C window: running, 0 s elapsed" in err
+    assert "simulate 7005C window: 5/50 chunk (10 %)" in err
     assert "simulate 7005C window: done in" in err
     assert "\r" not in err
 
