@@ -28,10 +28,13 @@ class Rung:
     physics: str = ""          # `PhysicsOptions.parse` text; "" = the default model
     families: tuple = ("window", "crown")
     note: str = ""
+    #: cap of the integrator's step (s), below a fiftieth of an inner-ring revolution; None: the
+    #: simulator's default (20 µs), which the ball–race contact vibration makes irrelevant
+    h_max_s: float | None = None
 
     def as_dict(self) -> dict:
         return {"name": self.name, "rtol": self.rtol, "run_length": self.run_length.as_dict(),
-                "physics": self.physics, "note": self.note}
+                "physics": self.physics, "h_max_s": self.h_max_s, "note": self.note}
 
     def describe(self) -> str:
         extra = f", physics {self.physics}" if self.physics else ""
@@ -43,6 +46,7 @@ def _length(settle, sub, n=1) -> RunLength:
 
 
 REFERENCE = Rung("reference", note="the full model at rtol 1e-5 and the run-length rule")
+_QS = "ball_model=quasistatic"
 
 #: The candidate rungs, cheapest last within each kind. Shorter runs keep the default model;
 #: `main0.3s` is the window main job's former 0.30-s run at 3000 r/min (1.6 cage revolutions of
@@ -58,6 +62,15 @@ LADDER: dict[str, Rung] = {r.name: r for r in (
     Rung("rtol1e-4_s5w5", rtol=1e-4, run_length=_length(5, 5), note="rtol 1e-4 and 5 + 1 x 5"),
     Rung("main0.3s", run_length=_length(1.6, 1.6, 3), families=("window",),
          note="the window main job's former 0.30-s run at 3000 r/min"),
+    # quasi-static balls: without the ball–race contact vibration the next limit of the step is
+    # the inner ring against its contacts (about 35 µs in the window), so the cap rises to 100 µs
+    Rung("qs", physics=_QS, h_max_s=1e-4, note="quasi-static balls"),
+    Rung("qs_rtol1e-4", rtol=1e-4, physics=_QS, h_max_s=1e-4, note="quasi-static balls, rtol 1e-4"),
+    Rung("qs_s5w10", run_length=_length(5, 10), physics=_QS, h_max_s=1e-4, note="quasi-static balls, 5 + 1 x 10"),
+    Rung("qs_rtol1e-4_s5w10", rtol=1e-4, run_length=_length(5, 10), physics=_QS, h_max_s=1e-4,
+         note="quasi-static balls, rtol 1e-4, 5 + 1 x 10"),
+    Rung("qs_rtol1e-4_s5w5", rtol=1e-4, run_length=_length(5, 5), physics=_QS, h_max_s=1e-4,
+         note="quasi-static balls, rtol 1e-4, 5 + 1 x 5"),
 )}
 
 #: The `screen` rung of each family: the cheapest rung the fidelity study accepted on its

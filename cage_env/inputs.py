@@ -174,7 +174,10 @@ class PhysicsOptions:
     contact); wear_pressure: Archard wear on the "asperity"-carried pressure or the "full" one;
     crown_pocket: "contact" (a force only where ball and pocket touch) or "linear" (the
     empirical linear law inside the clearance); initial: "equilibrium" (land-film equilibrium
-    or centred) or "random" (a random offset within 10 % of the clearance and ball-phase jitter)."""
+    or centred) or "random" (a random offset within 10 % of the clearance and ball-phase jitter);
+    ball_model: "dynamic" (each ball's six freedoms integrated) or "quasistatic" (each ball's
+    radial and axial position in its azimuthal plane from its force balance, `race.ball_equilibrium`:
+    a reduced model of the fidelity ladder)."""
     traction: str = "catalogue"
     rolling_resistance: bool = True
     mixed_lubrication: bool = True
@@ -189,10 +192,11 @@ class PhysicsOptions:
     wear_pressure: str = "asperity"
     crown_pocket: str = "contact"
     initial: str = "equilibrium"
+    ball_model: str = "dynamic"
 
     CHOICES = {"traction": ("catalogue", "aihara", "gupta"), "pocket_damping": ("impact", "sliding"),
                "wear_pressure": ("asperity", "full"), "crown_pocket": ("contact", "linear"),
-               "initial": ("equilibrium", "random")}
+               "initial": ("equilibrium", "random"), "ball_model": ("dynamic", "quasistatic")}
 
     def __post_init__(self):
         for k, allowed in self.CHOICES.items():

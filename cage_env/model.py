@@ -114,6 +114,8 @@ def build_model(bearing: Bearing, design, condition: Condition, seed: int = 0, r
     I[L.I_NPATCH] = n_patch
     _rings_and_balls(P, bearing, condition, gravity)
     _tribology(P, bearing, opts, friction, damping)
+    # a quasi-static ball's position is solved to a thousandth of its error tolerance
+    P[L.QS_TOL] = 1e-3 * error_tolerances(Z, rtol)[L.BALL0]
     scatter = _draw_scatter(P, bearing, opts, seed)
     extra = {"physics": opts}
     if isinstance(design, WindowDesign):
@@ -205,6 +207,7 @@ def _tribology(P, bearing: Bearing, opts: PhysicsOptions, friction: bool, dampin
     P[L.DAMP_SLIDE] = 1.0 if opts.pocket_damping == "sliding" else 0.0
     P[L.CROWN_LINEAR] = 1.0 if opts.crown_pocket == "linear" else 0.0
     P[L.POCKET_FRICTION] = 1.0 if opts.pocket_friction else 0.0
+    P[L.BALL_QS] = 1.0 if opts.ball_model == "quasistatic" else 0.0
 
 
 def _draw_scatter(P, bearing: Bearing, opts: PhysicsOptions, seed: int) -> dict:

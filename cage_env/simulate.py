@@ -108,6 +108,8 @@ def simulate(bearing="7005C", design=None, condition: Condition | None = None, *
     rtol = rung.rtol if rtol is None else rtol
     if physics is None and rung.physics:
         physics = PhysicsOptions.parse(rung.physics)
+    if h_max is None and rung.h_max_s is not None:
+        h_max = min(rung.h_max_s, 60.0 / condition.rpm / 50.0)
     opts = RunOptions(duration=duration, settle=settle, seed=seed, rtol=rtol)
     settle_s = opts.settle
     kw = {}

@@ -10,7 +10,8 @@ curve, rolling resistance, soft or hard EHL and mixed film at the pockets,
 impact or sliding damping speed, the crown's contact-only or linear law, pocket
 friction, per-ball radii, cage imbalance, raceway waviness and pocket pitch
 errors, a slow inner ring (traction at its cap, rolling speeds below the
-rolling-resistance floor), and models built without friction or without damping. The
+rolling-resistance floor), quasi-static balls (each solved for its equilibrium by two
+independently written Newton iterations), and models built without friction or without damping. The
 reference counts the branches it went through,
 and each case asserts it visited those its switches select.
 """
@@ -46,6 +47,7 @@ OPTIONS = {
     "hard-ehl": PhysicsOptions(soft_ehl=False),
     "no-pocket-friction": PhysicsOptions(pocket_friction=False),
     "wavy": PhysicsOptions(),     # the bearing with waviness and pitch errors (`_wavy`)
+    "qs": PhysicsOptions(ball_model="quasistatic"),
 }
 # variants of build_model's own switches: all friction (traction, pocket patch, land film and
 # rub friction) off, or all contact damping off
@@ -59,6 +61,7 @@ CASES = [
     ("crown", "default"), ("crown", "v1"), ("crown", "linear"), ("crown", "sliding"), ("crown", "gupta"),
     ("crown", "full-film"), ("crown", "hard-ehl"), ("crown", "wavy"),
     ("CRCRCRCRCRCRCR", "no-friction"), ("rectangle-diamond", "no-damping"), ("crown", "no-damping"),
+    ("circle", "qs"), ("rectangle-diamond", "qs"), ("crown", "qs"),
 ]
 
 
@@ -164,6 +167,8 @@ def _required_branches(model, variant):
             req.add("patch_soft_floor")     # a slowly entrained window-pocket film below H_FLOOR
     if variant == "slow":
         req |= {"traction_capped", "rolling_resistance_slow"}
+    if P[L.BALL_QS] > 0:
+        req.add("ball_quasistatic")
     return req
 
 

@@ -193,6 +193,8 @@ def integrate_chunk(t_stop, t_end, settle, P, I, shapes, pk, rball, sxi, swt, px
         for i in range(n):
             y[i] = yn[i]
             k1[i] = k7[i]
+        if P[L.BALL_QS] > 0.0:
+            _project_quasistatic_balls(y, aux, Z)
         # contact memory for Hunt–Crossley (impact speed of newly closed contacts)
         bad = False
         for c in range(ncont):
@@ -284,3 +286,25 @@ def _close_impact(acc, peak, a, b):
         acc[ACC_MAXPEAK] = peak
         acc[ACC_A_AT_MAX] = a
         acc[ACC_B_AT_MAX] = b
+
+
+@nb.njit(cache=True, inline="always")
+def _project_quasistatic_balls(y, aux, Z):
+    """Put each quasi-static ball of the accepted state at the equilibrium its last evaluation
+    solved, moving along its orbit (the next evaluation's warm start; the right-hand side reads
+    only the ball's azimuth and orbital speed from the state)."""
+    for j in range(Z):
+        if aux[j, L.AUX_QS] <= 0.0:
+            continue
+        base = L.BALL0 + L.BALL_STRIDE * j
+        rho = math.sqrt(y[base] * y[base] + y[base + 1] * y[base + 1])
+        erx = y[base] / rho
+        ery = y[base + 1] / rho
+        v_th = -y[base + 3] * ery + y[base + 4] * erx
+        r_eq = aux[j, L.AUX_QS_RHO]
+        y[base] = r_eq * erx
+        y[base + 1] = r_eq * ery
+        y[base + 2] = aux[j, L.AUX_QS_Z]
+        y[base + 3] = -v_th * ery
+        y[base + 4] = v_th * erx
+        y[base + 5] = 0.0

@@ -75,7 +75,10 @@ WAV_AO, WAV_NO, WAV_PO, WAV_AI, WAV_NI, WAV_PI = 85, 86, 87, 88, 89, 90
 # soft-EHL film constant per pocket shape (isoviscous-elastic regime)
 SFILM_PC, SFILM_PF, SFILM_PS = 91, 92, 93
 POCKET_FRICTION = 94   # 0: no tangential force at the pockets (diagnosis of what drives the cage)
-NP = 95
+# quasi-static balls: 1 = each ball's radial and axial position from its force balance; the Newton
+# tolerance on that position (m)
+BALL_QS, QS_TOL = 95, 96
+NP = 97
 
 # Integer parameter indices (I array).
 I_Z, I_NSTRIP, I_NPATCH, I_NLANDS = range(4)
@@ -93,4 +96,7 @@ AUX_F, AUX_PHI, AUX_H, AUX_DRIVE, AUX_A, AUX_B, AUX_WEAR, AUX_QI, AUX_QO, AUX_AI
 # wear rate of the other pressure reading (full if the state integrates the asperity one, and
 # the reverse), and the drive power and dissipated power of the ball's contacts
 AUX_WEAR_ALT, AUX_PDRIVE, AUX_PLOSS = 12, 13, 14
-NAUX = 15
+# quasi-static ball: 1 where this evaluation solved the ball's equilibrium (0: dynamic, or no
+# equilibrium: both race contacts open), and the solved radial and axial position of its centre
+AUX_QS, AUX_QS_RHO, AUX_QS_Z = 15, 16, 17
+NAUX = 18

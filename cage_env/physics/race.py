@@ -221,3 +221,89 @@ def race_contact(P, I, sxi, swt, rb, bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
     # the ring's translation) and of the traction strips
     tz += rcx * (-q * ny) - rcy * (-q * nx)
     return (fx, fy, fz, mx, my, mz, q, delta, ddot, cos_a, nz, tz, loss)
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _groove_load(P, rb, bx, by, bz, cx, cy, cz, r_g, f, inner):
+    """Elastic load of one groove on a ball at b (the geometry of `race_contact`, no damping):
+    (Q, dQ/dδ, n, distance from the groove centre); Q = 0 where the contact is open."""
+    dw = P[L.DW]
+    px = bx - cx
+    py = by - cy
+    rr = math.sqrt(px * px + py * py)
+    erx = px / rr
+    ery = py / rr
+    dx = bx - (cx + r_g * erx)
+    dy = by - (cy + r_g * ery)
+    dz = bz - cz
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    delta = dist - (f * dw - rb)
+    nx = dx / dist
+    ny = dy / dist
+    nz = dz / dist
+    if delta <= 0.0:
+        return 0.0, 0.0, nx, ny, nz, dist
+    cos_a = abs(nx * erx + ny * ery)
+    qx = bx + rb * nx - cx
+    qy = by + rb * ny - cy
+    r_c = math.sqrt(qx * qx + qy * qy)
+    race_roll = cos_a / r_c if inner else -cos_a / r_c
+    rx = 1.0 / (1.0 / rb + race_roll)
+    ry = 1.0 / (1.0 / rb - 1.0 / (f * dw))
+    q = contact_state(delta, min(rx, ry), max(rx, ry), P[L.EP_BB])[0]
+    return q, 1.5 * q / delta, nx, ny, nz, dist
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def ball_equilibrium(P, rb, bx, by, bz, fx, fy, fz, irx, iry, irz, r_gi, r_go):
+    """The quasi-static ball: its centre's radial and axial position in its azimuthal plane at
+    which the two grooves' elastic loads balance the force f on it (centrifugal load, gravity,
+    the pocket force; the race traction is left out of the balance), by Newton from b.
+
+    Returns (solved, bx, by, bz, iterations). Each groove load −Q n has the Jacobian
+    −Q′ n nᵀ − (Q/ρ_g)(I − n nᵀ) in the ball position (ρ_g its distance from the groove centre);
+    its restriction to the plane (e_r, e_z) gives the Newton step. Not solved where both
+    contacts are open (the ball is free: the caller keeps it dynamic) or Newton does not reach
+    the tolerance P[QS_TOL] within 30 steps.
+    """
+    rho = math.sqrt(bx * bx + by * by)
+    erx = bx / rho
+    ery = by / rho
+    tol = P[L.QS_TOL]
+    for it in range(30):
+        qi, dqi, nix, niy, niz, di = _groove_load(P, rb, bx, by, bz, irx, iry, irz, r_gi, P[L.FI], True)
+        qo, dqo, nox, noy, noz, do = _groove_load(P, rb, bx, by, bz, 0.0, 0.0, 0.0, r_go, P[L.FO], False)
+        if qi <= 0.0 and qo <= 0.0:
+            return False, bx, by, bz, it
+        # residual in the plane (e_r, e_z)
+        rx_ = fx - qi * nix - qo * nox
+        ry_ = fy - qi * niy - qo * noy
+        res_r = rx_ * erx + ry_ * ery
+        res_z = fz - qi * niz - qo * noz
+        # J = −Σ [Q′ n nᵀ + (Q/ρ_g)(I − n nᵀ)], projected: a = e_rᵀ J e_r, b = e_rᵀ J e_z, d = e_zᵀ J e_z
+        ja = 0.0
+        jb = 0.0
+        jd = 0.0
+        for k in range(2):
+            if k == 0:
+                q, dq, nx, ny, nz, dg = qi, dqi, nix, niy, niz, di
+            else:
+                q, dq, nx, ny, nz, dg = qo, dqo, nox, noy, noz, do
+            if q <= 0.0:
+                continue
+            nr = nx * erx + ny * ery
+            c = q / dg
+            ja -= (dq - c) * nr * nr + c
+            jb -= (dq - c) * nr * nz
+            jd -= (dq - c) * nz * nz + c
+        det = ja * jd - jb * jb
+        if det == 0.0:
+            return False, bx, by, bz, it
+        dr = -(jd * res_r - jb * res_z) / det
+        dz = -(ja * res_z - jb * res_r) / det
+        bx += dr * erx
+        by += dr * ery
+        bz += dz
+        if abs(dr) < tol and abs(dz) < tol:
+            return True, bx, by, bz, it + 1
+    return False, bx, by, bz, 30

@@ -271,14 +271,14 @@ def _cage_pose(cage):
 
 
 def _pockets(P, I, shapes, pk, rball, pxg, pyg, pwg, vimp, b, vb, wb, cc, cv, th, T, wc, aux, cst, visits):
-    """All balls in their pockets: force and moment on each ball, force and moment on the cage
-    about its centre of mass, each ball's dissipated power and wear rates (selected and other
-    reading); fills the pocket columns of aux and the wall rows of cst."""
+    """All balls in their pockets: force and moment on each ball, force and moment of each pocket
+    on the cage about its centre of mass, each ball's dissipated power and wear rates (selected
+    and other reading); fills the pocket columns of aux and the wall rows of cst."""
     Z = b.shape[0]
     Fb = np.zeros((Z, 3))
     Mb = np.zeros((Z, 3))
-    Fc = np.zeros(3)
-    Mc = np.zeros(3)
+    Fc = np.zeros((Z, 3))     # per ball: the cage's force and moment from this pocket
+    Mc = np.zeros((Z, 3))
     p_loss_b = np.zeros(Z)
     cth, sth = np.cos(th), np.sin(th)
     rot = np.array([[cth, -sth], [sth, cth]])
@@ -401,8 +401,8 @@ def _pockets(P, I, shapes, pk, rball, pxg, pyg, pwg, vimp, b, vb, wb, cc, cv, th
     _count(visits, "pocket_rim", on[sph, 1])
     fvec = Fn[..., None] * n
     Fb -= fvec.sum(axis=1)
-    Fc = Fc + fvec.sum(axis=(0, 1))
-    Mc = Mc + np.cross(kvec, fvec).sum(axis=(0, 1))
+    Fc = Fc + fvec.sum(axis=1)
+    Mc = Mc + np.cross(kvec, fvec).sum(axis=1)
     p_loss_b = p_loss_b + np.sum((Fn - fel) * np.where(on, ddot, 0.0), axis=1)
     a, bb, kappa = _semi_axes(np.where(on, fel, 0.0), rx, ry, P[L.EP_BC])
     a = np.where(on, a, 0.0)
@@ -486,13 +486,83 @@ def _pockets(P, I, shapes, pk, rball, pxg, pyg, pwg, vimp, b, vb, wb, cc, cv, th
         gvec = coef[..., None] * dv
         Fb += gvec.sum(axis=(1, 2))
         Mb += np.cross(lvec, gvec).sum(axis=(1, 2))
-        Fc = Fc - gvec.sum(axis=(0, 1, 2))
-        Mc = Mc + np.cross(kv, -gvec).sum(axis=(0, 1, 2))
+        Fc = Fc - gvec.sum(axis=(1, 2))
+        Mc = Mc + np.cross(kv, -gvec).sum(axis=(1, 2))
         p_loss_b = p_loss_b - np.sum(coef * dvm * dvm, axis=(1, 2))
     aux[:, L.AUX_WEAR] = wear
     aux[:, L.AUX_WEAR_ALT] = wear_alt
     aux[:, L.AUX_FDRIVE] = np.where(nt > 0, Fn, 0.0).sum(axis=1)
     return Fb, Mb, Fc, Mc, p_loss_b, wear, ftot, gc0
+
+
+def _groove_force(P, rb, b, c, r_g, f, inner):
+    """Elastic force of one groove on a ball at b, and its Jacobian in b (3 x 3)."""
+    er = np.array([b[0] - c[0], b[1] - c[1], 0.0])
+    er /= np.linalg.norm(er)
+    d = b - (c + r_g * er)
+    d[2] = b[2] - c[2]
+    dist = np.linalg.norm(d)
+    n = d / dist
+    delta = dist - (f * P[L.DW] - rb)
+    if delta <= 0:
+        return np.zeros(3), np.zeros((3, 3)), False
+    q_pt = b + rb * n - c
+    cos_a = abs(n[0] * er[0] + n[1] * er[1])
+    roll = cos_a / np.hypot(q_pt[0], q_pt[1])
+    rx = 1.0 / (1.0 / rb + (roll if inner else -roll))
+    ry = 1.0 / (1.0 / rb - 1.0 / (f * P[L.DW]))
+    q = _stiffness(min(rx, ry), max(rx, ry), P[L.EP_BB]) * delta ** 1.5
+    nn = np.outer(n, n)
+    return -q * n, -1.5 * q / delta * nn - q / dist * (np.eye(3) - nn), True
+
+
+def _quasistatic_balls(P, rball, b, vb, wb, ir, r_gi, r_go, g, pocket_args, cage, aux, cst, visits):
+    """The quasi-static balls: pockets at the state's ball positions with orbital velocities, then
+    each ball's centre moved in its azimuthal plane (e_r, e_z) to where the two grooves' elastic
+    forces balance gravity, the centrifugal load and the pocket force (Newton on the projected
+    Jacobian); a ball with both contacts open, or whose Newton does not converge, stays dynamic."""
+    Z = b.shape[0]
+    er = np.stack([b[:, 0], b[:, 1], np.zeros(Z)], axis=1) / np.hypot(b[:, 0], b[:, 1])[:, None]
+    eth = np.stack([-er[:, 1], er[:, 0], np.zeros(Z)], axis=1)
+    v_th = np.sum(vb * eth, axis=1)
+    v_qs = v_th[:, None] * eth
+    pockets = _pockets(*pocket_args, b, v_qs, wb, *cage, aux, cst, visits)
+    rho = np.hypot(b[:, 0], b[:, 1])
+    f_ext = P[L.MB] * g + pockets[0] + (P[L.MB] * v_th ** 2 / rho)[:, None] * er
+    b_new = b.copy()
+    qs = np.zeros(Z, dtype=bool)
+    for j in range(Z):
+        E2 = np.stack([er[j], [0.0, 0.0, 1.0]], axis=1)        # 3 x 2: the azimuthal plane
+        x = b[j].copy()
+        for _ in range(30):          # the kernel's iteration limit and tolerance
+            fi, ji, oi = _groove_force(P, rball[j], x, ir, r_gi[j], P[L.FI], True)
+            fo, jo, oo = _groove_force(P, rball[j], x, np.zeros(3), r_go[j], P[L.FO], False)
+            if not (oi or oo):
+                break
+            step = np.linalg.solve(E2.T @ (ji + jo) @ E2, -E2.T @ (f_ext[j] + fi + fo))
+            x = x + E2 @ step
+            if np.max(np.abs(step)) < P[L.QS_TOL]:
+                qs[j] = True
+                break
+        if qs[j]:
+            b_new[j] = x
+    _count(visits, "ball_quasistatic", qs)
+    _count(visits, "ball_quasistatic_free", ~qs)
+    aux[:, L.AUX_QS] = qs.astype(float)
+    aux[:, L.AUX_QS_RHO] = np.where(qs, np.hypot(b_new[:, 0], b_new[:, 1]), 0.0)
+    aux[:, L.AUX_QS_Z] = np.where(qs, b_new[:, 2], 0.0)
+    if not qs.all():
+        # the free balls keep their own velocities, in their pockets too
+        aux2, cst2 = aux.copy(), cst.copy()
+        dyn = _pockets(*pocket_args, b, vb, wb, *cage, aux2, cst2, None)
+        free = ~qs
+        pockets = tuple(np.where(free.reshape((Z,) + (1,) * (np.ndim(a) - 1)), d, a) if np.ndim(a) and len(a) == Z
+                        else a for a, d in zip(pockets, dyn))
+        aux[free, :L.AUX_QS] = aux2[free, :L.AUX_QS]
+        walls = 2 * Z + L.NWALL * np.nonzero(free)[0][:, None] + np.arange(L.NWALL)[None, :]
+        cst[walls.ravel()] = cst2[walls.ravel()]
+    vb = np.where(qs[:, None], v_qs, vb)
+    return b_new, vb, qs, pockets
 
 
 def _lands(P, I, gc0, cc, cv, om, T, wc, visits):
@@ -597,6 +667,21 @@ def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visi
     fir = np.array([P[L.FRX], P[L.FRY], P[L.FA]]) + P[L.MIR] * g
 
     r_gi, r_go, vr_gi, vr_go, vr_gi_ring = _waviness(P, t, b, vb, visits)
+    # ---- pockets and lands
+    cage = y[C:C + 12]
+    cc, cv = cage[0:3], cage[3:6]
+    th, om, rtx, rty = cage[6], cage[7], cage[10], cage[11]
+    T, wc = _cage_pose(cage)
+    cys, sys_ = T[0, 0], -T[2, 0]
+    pocket_args = (P, I, shapes, pk, rball, pxg, pyg, pwg, vimp)
+    qs = np.zeros(Z, dtype=bool)
+    if P[L.BALL_QS] > 0:
+        b, vb, qs, pockets = _quasistatic_balls(P, rball, b, vb, wb, ir, r_gi, r_go, g, pocket_args,
+                                                (cc, cv, th, T, wc), aux, cst, visits)
+    else:
+        pockets = _pockets(*pocket_args, b, vb, wb, cc, cv, th, T, wc, aux, cst, visits)
+    Fb_p, Mb_p, Fc_b, Mc_b, loss_p, wear, ftot, gc0 = pockets
+    Fc, Mc = Fc_b.sum(axis=0), Mc_b.sum(axis=0)
     Fi, Mi, qi, di, ddi, cai, sai, tzi, li = _race(P, sxi, swt, rball, b, vb, wb, ir, iv, wi, r_gi, vr_gi, P[L.FI],
                                                    P[L.RD_I], True, vimp[:Z], visits)
     Fo, Mo, qo, do, ddo, cao, sao, _, lo = _race(P, sxi, swt, rball, b, vb, wb, np.zeros(3), np.zeros(3), 0.0, r_go,
@@ -615,14 +700,6 @@ def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visi
     p_drive_b = wi * tzi + qi * cai * vr_gi_ring
     p_loss_b = li + lo              # per ball: power dissipated in its contacts
 
-    # ---- pockets and lands
-    cage = y[C:C + 12]
-    cc, cv = cage[0:3], cage[3:6]
-    th, om, rtx, rty = cage[6], cage[7], cage[10], cage[11]
-    T, wc = _cage_pose(cage)
-    cys, sys_ = T[0, 0], -T[2, 0]
-    Fb_p, Mb_p, Fc, Mc, loss_p, wear, ftot, gc0 = _pockets(P, I, shapes, pk, rball, pxg, pyg, pwg, vimp, b, vb, wb,
-                                                         cc, cv, th, T, wc, aux, cst, visits)
     Fb += Fb_p
     Mb += Mb_p
     Fc = P[L.MC] * g + Fc
@@ -644,6 +721,14 @@ def rhs_numpy(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, visi
     bd = dydt[6:C].reshape(Z, 9)
     bd[:, 0:3] = vb
     bd[:, 3:6] = Fb / mb
+    if qs.any():
+        # a quasi-static ball moves along its orbit: the tangential force, the centripetal turn
+        rho = np.hypot(b[:, 0], b[:, 1])
+        er = np.stack([b[:, 0] / rho, b[:, 1] / rho, np.zeros(Z)], axis=1)
+        eth = np.stack([-er[:, 1], er[:, 0], np.zeros(Z)], axis=1)
+        v_th = np.sum(vb * eth, axis=1)
+        a_qs = (np.sum(Fb * eth, axis=1) / mb)[:, None] * eth - (v_th ** 2 / rho)[:, None] * er
+        bd[qs, 3:6] = a_qs[qs]
     bd[:, 6:9] = Mb / jb
     dydt[0:3] = iv
     dydt[3:6] = fir / P[L.MIR]
