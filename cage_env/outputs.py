@@ -1,15 +1,20 @@
 """Output paths, checked before a command runs: a result that cannot be written is refused at the
 start (InputError naming the flag), not lost after minutes of simulation.
 
-Nothing is written by the check: a folder that does not exist yet must have an existing
-ancestor folder that takes new entries (the command creates the rest when it writes); an
-existing path must be of the right kind (a folder for ``--out``/``--save``/``--plots``, a
-regular file for a journal) and writable. ``os.access`` is used, which also reports a
-read-only file system (for every user, root included).
+The check probes rather than asks: ``os.access`` answers for permission bits only, and says
+yes to root on file systems that take no new files (``/proc``, ``/sys``). So an output folder
+is created (with any missing parents) and a probe file is written in it and removed; an output
+file's folder is created and the file opened for appending (an existing one is not changed),
+or created and removed. A probe that fails removes the folders it created and is an InputError
+naming the flag; one that succeeds leaves the output folder in place, for the command to write.
+
+Then the command's own output folder (`cage_env.owned.OWNERS`) is claimed: marked as its own,
+or refused where it holds files that are not (`cage_env.owned.claim`).
 """
 from __future__ import annotations
 
 import os
+import uuid
 from pathlib import Path
 
 from .errors import InputError
@@ -24,42 +29,73 @@ def _flag(field: str) -> str:
     return field.replace("_", "-")
 
 
-def _existing_ancestor(p: Path) -> Path:
-    q = p.absolute()
-    while not q.exists():
+def _why(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def _make_dirs(field: str, p: Path) -> list[Path]:
+    """Create `p` and its missing parents; returns those created, outermost first. On failure
+    the ones created are removed and the InputError names the flag."""
+    chain = []
+    q = p
+    while not os.path.lexists(q):
+        chain.append(q)
         if q.parent == q:
             break
         q = q.parent
-    return q
+    if os.path.lexists(q) and not q.is_dir():
+        raise InputError(field, f"cannot create {p}: {q} is not a folder")
+    made: list[Path] = []
+    try:
+        for d in reversed(chain):
+            try:
+                os.mkdir(d)
+            except FileExistsError:     # a '..' component, or a concurrent creator
+                if not d.is_dir():
+                    raise
+                continue
+            made.append(d)
+    except OSError as exc:
+        _remove(made)
+        raise InputError(field, f"cannot create {p}: {_why(exc)}") from None
+    return made
 
 
-def _check_parent(field: str, p: Path) -> None:
-    anc = _existing_ancestor(p)
-    if not anc.is_dir():
-        raise InputError(field, f"cannot create {p}: {anc} is not a folder")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise InputError(field, f"cannot create {p}: {anc} is not writable")
+def _remove(made: list[Path]) -> None:
+    for d in reversed(made):
+        try:
+            os.rmdir(d)
+        except OSError:
+            pass
 
 
 def check_output_dir(field: str, path) -> Path:
-    """An output folder: an existing writable folder, or one that can be created (nothing is
-    created here). Returns the path."""
+    """An output folder, probed: created if missing, then a file written in it and removed.
+    Returns the path; the folder exists afterwards."""
+    return _probe_dir(field, path)[0]
+
+
+def _probe_dir(field: str, path) -> tuple[Path, list[Path]]:
     if path is None or not str(path).strip():
         raise InputError(field, f"give a folder path (--{_flag(field)} is empty)")
     p = Path(path)
-    if p.exists():
-        if not p.is_dir():
-            raise InputError(field, f"{p} exists and is not a folder")
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise InputError(field, f"{p} is not writable")
-        return p
-    _check_parent(field, p)
-    return p
+    if os.path.lexists(p) and not p.is_dir():
+        raise InputError(field, f"{p} exists and is not a folder")
+    made = _make_dirs(field, p)
+    probe = p / f".tmp-probe-{uuid.uuid4().hex[:8]}"
+    try:
+        with open(probe, "xb") as fh:
+            fh.write(b"probe")
+        os.unlink(probe)
+    except OSError as exc:
+        _remove(made)
+        raise InputError(field, f"cannot write into {p}: {_why(exc)}") from None
+    return p, made
 
 
 def check_output_file(field: str, path) -> Path:
-    """An output file: an existing writable regular file, or one that can be created in an
-    existing or creatable folder (nothing is created here). Returns the path."""
+    """An output file, probed: an existing regular file opened for appending (unchanged), or a
+    new one created and removed in its folder (created if missing). Returns the path."""
     if path is None or not str(path).strip():
         raise InputError(field, f"give a file path (--{_flag(field)} is empty)")
     p = Path(path)
@@ -68,34 +104,54 @@ def check_output_file(field: str, path) -> Path:
             raise InputError(field, f"{p} is a folder; give a file path")
         if not p.is_file():
             raise InputError(field, f"{p} is not a regular file")
-        if not os.access(p, os.W_OK):
-            raise InputError(field, f"{p} is not writable")
+        try:
+            with open(p, "ab"):
+                pass
+        except OSError as exc:
+            raise InputError(field, f"{p} is not writable: {_why(exc)}") from None
         return p
-    _check_parent(field, p)
+    made = _make_dirs(field, p.parent)
+    try:
+        with open(p, "xb"):
+            pass
+        os.unlink(p)
+    except OSError as exc:
+        _remove(made)
+        raise InputError(field, f"cannot create {p}: {_why(exc)}") from None
     return p
 
 
 def make_output_dir(field: str, path) -> Path:
     """Create an output folder (and its parents) when a command starts writing; a path that is a
-    file, or one that cannot be created (e.g. under /proc, where even root's access() check says
-    yes), is an InputError naming the flag."""
+    file, or one that cannot be created, is an InputError naming the flag."""
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise InputError(field, f"{p} is a file, not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(field, f"cannot create {p}: {exc.strerror or exc}") from None
+        raise InputError(field, f"cannot create {p}: {_why(exc)}") from None
     return p
 
 
 def check_outputs(args) -> None:
-    """Check the output flags of a parsed command line (`OUTPUT_DIR_FLAGS`, `OUTPUT_FILE_FLAGS`)."""
-    for name in OUTPUT_DIR_FLAGS:
-        v = getattr(args, name, None)
-        if v is not None:
-            check_output_dir(name, v)
-    for name in OUTPUT_FILE_FLAGS:
-        v = getattr(args, name, None)
-        if v is not None and "://" not in str(v):
-            check_output_file(name, v)
+    """Probe the output flags of a parsed command line (`OUTPUT_DIR_FLAGS`, `OUTPUT_FILE_FLAGS`),
+    then claim the command's own output folder (`cage_env.owned.claim`). Runs before any work."""
+    from .owned import OWNERS, claim, command_name
+    made: list[Path] = []           # folders the probes created: removed again if a check fails
+    try:
+        for name in OUTPUT_DIR_FLAGS:
+            v = getattr(args, name, None)
+            if v is not None:
+                made += _probe_dir(name, v)[1]
+        for name in OUTPUT_FILE_FLAGS:
+            v = getattr(args, name, None)
+            if v is not None and "://" not in str(v):
+                check_output_file(name, v)
+        cmd = command_name(args)
+        owner = OWNERS.get(cmd)
+        if owner is not None and getattr(args, owner.field, None) is not None:
+            claim(cmd, owner.field, getattr(args, owner.field), overwrite=bool(getattr(args, "overwrite", False)))
+    except InputError:
+        _remove(made)
+        raise

@@ -48,6 +48,8 @@ def register_surrogate(sub) -> None:
     t = ssub.add_parser("train", help="train the deep ensemble on a dataset")
     t.add_argument("--data", required=True, help="dataset directory (cage-env dataset build --out)")
     t.add_argument("--out", required=True, help="model directory")
+    t.add_argument("--overwrite", action="store_true",
+                   help="replace the trained model already in --out (its own files only; other files stay)")
     _train_flags(t)
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=_cmd_train)
@@ -212,8 +214,12 @@ def _cmd_train(args):
 
 
 def _cmd_evaluate(args):
-    from .models.evaluate import evaluate
+    from cage_env.outputs import check_outputs
+    from .models.evaluate import default_plots_dir, evaluate
     _load(args.model)
+    if args.plots is None:          # the default folder is checked and claimed like a given one
+        args.plots = str(default_plots_dir(args.model))
+        check_outputs(args)
     res = evaluate(args.model, args.data, plots=args.plots, baselines=not args.no_baselines,
                    replicates=args.replicates)
     if args.json:

@@ -19,6 +19,7 @@ simulator, whose step takes seconds (`benchmarks/RESULTS.md` has the measurement
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -143,14 +144,20 @@ def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate
     finally:
         venv.close()
     wall = time.perf_counter() - t0
-    agent.save(out / "policy.zip")
+    from cage_env.owned import atomic_write
+    tmp = out / f".tmp-{os.getpid()}-policy.zip"       # renamed into place once whole
+    try:
+        agent.save(tmp)
+        os.replace(tmp, out / "policy.zip")
+    finally:
+        tmp.unlink(missing_ok=True)
     cfg = {"env_id": env_id, "family": FAMILY_OF[env_id], "algo": algo, "timesteps": int(timesteps),
            "seed": int(seed), "n_envs": int(n_envs), "vec": vec_used, "env_kwargs": kwargs,
            "hyperparameters": hp, "wall_s": wall, "steps_per_s": int(timesteps) / wall if wall > 0 else None,
            "cage_env": __version__, "physics_version": PHYSICS_VERSION,
            "stable_baselines3": _version("stable_baselines3"), "torch": torch.__version__,
            "model_path": None if model is None else str(model)}
-    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    atomic_write(out / "config.json", json.dumps(cfg, indent=1))
     return cfg
 
 

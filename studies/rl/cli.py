@@ -1,6 +1,6 @@
 """`cage-env rl train | evaluate | benchmark` (entry point ``rl`` of the group ``cage_env.commands``).
 
-    cage-env rl train --env window|crown|ID --algo ppo|sac --timesteps N --out DIR
+    cage-env rl train --env window|crown|ID --algo ppo|sac --timesteps N --out DIR [--overwrite]
         [--backend surrogate|sim] [--model SURROGATE] [--seed S] [--n-envs K] [--vec auto|dummy|subproc]
     cage-env rl evaluate --policy DIR [--episodes K] [--backend sim|surrogate] [--duration S] [--json]
     cage-env rl scores --family window [--policy ppo=DIR --policy sac=DIR] [--episodes 5] [--json]
@@ -23,6 +23,8 @@ def register(sub) -> None:
                    help="what scores the designs in training: the surrogate (default, fast) or the simulator")
     t.add_argument("--model", default=None, help="surrogate model folder (default: the shipped one)")
     t.add_argument("--out", required=True, help="policy folder (policy.zip, config.json, checkpoints/, tb/)")
+    t.add_argument("--overwrite", action="store_true",
+                   help="replace the trained policy already in --out (its own files only; other files stay)")
     t.add_argument("--seed", type=int, default=0, help="seed of the agent and the environment")
     t.add_argument("--n-envs", type=int, default=1, help="parallel environments")
     t.add_argument("--vec", choices=("auto", "dummy", "subproc"), default="auto",

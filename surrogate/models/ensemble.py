@@ -33,7 +33,6 @@ import datetime as _dt
 import json
 import math
 import os
-import shutil
 import time
 import uuid
 from pathlib import Path
@@ -307,27 +306,33 @@ def train_frame(df, family: str, out, members=5, hidden=HYPER["hidden"], max_epo
 
 
 def _save(out, meta, state_dicts, ids, curve) -> None:
-    """Write into a temporary sibling folder, then swap it into place."""
+    """Write the model's own files into `out`, each to a temporary sibling first, renamed into
+    place only when all are written: a failure leaves the old model whole. Nothing else in the
+    folder is touched (other files, sub-folders such as ``evaluation/``, the folder's mode)."""
+    import io
+    from cage_env.owned import atomic_write, read_marker, write_marker
     torch = _torch()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".tmp-{uuid.uuid4().hex[:8]}-{out.name}")
-    tmp.mkdir()
-    (tmp / "model.json").write_text(json.dumps(meta, indent=1) + "\n")
-    torch.save(state_dicts, tmp / "members.pt")
-    (tmp / "split.json").write_text(json.dumps(ids) + "\n")
-    (tmp / "training_curve.json").write_text(json.dumps(curve) + "\n")
-    if out.exists():
-        keep = [p for p in out.iterdir() if p.name not in ("model.json", "members.pt", "split.json",
-                                                           "training_curve.json", "evaluation")]
-        for p in keep:              # e.g. README.md beside the model: carried over
-            shutil.move(str(p), tmp / p.name)
-        old = out.with_name(f".old-{uuid.uuid4().hex[:8]}-{out.name}")
-        os.replace(out, old)
-        os.replace(tmp, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, out)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    torch.save(state_dicts, buf)
+    files = {"members.pt": buf.getvalue(), "split.json": json.dumps(ids) + "\n",
+             "training_curve.json": json.dumps(curve) + "\n",
+             "model.json": json.dumps(meta, indent=1) + "\n"}      # last: it names a finished model
+    tmps = {}
+    try:
+        for name, data in files.items():
+            tmp = out / f".tmp-{uuid.uuid4().hex[:8]}-{name}"
+            atomic_write(tmp, data)
+            tmps[name] = tmp
+        for name, tmp in tmps.items():
+            os.replace(tmp, out / name)
+    finally:
+        for tmp in tmps.values():
+            if tmp.exists():
+                tmp.unlink()
+    if read_marker(out) is None:
+        write_marker(out, "surrogate train")
 
 
 def train_from_dataset(data, out, members=5, hidden=HYPER["hidden"], max_epochs=1500, patience=100, seed=0,

@@ -124,7 +124,8 @@ def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0
     d.mkdir(parents=True, exist_ok=True)
     res["plots"] = str(d / "parity.png")
     _parity(d / "parity.png", model, held, mean, lo, hi, specs, base_pred)
-    (d / "evaluation.json").write_text(json.dumps(_finite(res), indent=1) + "\n")
+    from cage_env.owned import atomic_write
+    atomic_write(d / "evaluation.json", json.dumps(_finite(res), indent=1) + "\n")
     return res
 
 
