@@ -1,0 +1,351 @@
+"""Nothing is lost and nothing read back is trusted blindly.
+
+- Output folders (`cage_env.owned`): every command that writes a folder is in the ownership
+  table; over every such command, a foreign non-empty folder and a folder of another command
+  are refused before any work, with the user's files, sub-folders and the folder's mode
+  unchanged; the ownership decision over every policy and folder state; a retrained model
+  replaces only its own files, atomically; the documented lines that write shipped folders pass.
+- Output paths probed (`cage_env.outputs`): over every output flag of every command, a path
+  under /proc (where root's access() says yes) is refused at once, and a failed probe leaves
+  no folder behind.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+
+from cage_env.cli import main
+from cage_env.cli.parser import build_parser
+from cage_env.errors import InputError
+from cage_env.outputs import OUTPUT_DIR_FLAGS, OUTPUT_FILE_FLAGS
+from cage_env.owned import MARKER, OWNERS, claim, write_marker
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "data" / "window"
+MODEL = ROOT / "models" / "window"
+SIM = ["--bearing", "7005C", "--layout", "circle", "--fa", "50", "--fr", "100", "--rpm", "3000"]
+
+
+def argv_of(command: str, folder, data=DATA) -> list[str]:
+    """A valid command line of `command` writing `folder`; each reaches its output check."""
+    d = str(folder)
+    return {
+        "geometry": ["geometry", "--save", d],
+        "simulate": ["simulate", *SIM, "--duration", "0.02", "--save", d],
+        "dataset build": ["dataset", "build", "--n", "1", "--duration", "0.02", "--workers", "0",
+                          "--no-progress", "--out", d],
+        "dataset replicate": ["dataset", "replicate", "--data", str(DATA), "--n", "1", "--seeds", "1",
+                              "--workers", "0", "--no-progress", "--out", d],
+        "reproduce": ["reproduce", "window", "--list", "--out", d],
+        "validate": ["validate", "forgetting", "--list", "--out", d],
+        "search": ["search", "--bearing", "7005C", "--fa", "50", "--fr", "100", "--rpm", "3000", "--trials", "1",
+                   "--duration", "0.02", "--out", d],
+        "search-benchmark": ["search-benchmark", "--report-only", "--out", d],
+        "rl train": ["rl", "train", "--env", "window", "--algo", "ppo", "--timesteps", "8", "--out", d],
+        "rl benchmark": ["rl", "benchmark", "--family", "window", "--budget", "2", "--report-only", "--out", d],
+        "surrogate train": ["surrogate", "train", "--data", str(data), "--members", "1", "--epochs", "1",
+                            "--out", d],
+        "surrogate evaluate": ["surrogate", "evaluate", "--model", str(MODEL), "--data", str(DATA),
+                               "--no-baselines", "--plots", d],
+    }[command]
+
+
+def run(argv, cwd=None):
+    """(exit code, stderr) of one command line, in this process."""
+    err = io.StringIO()
+    old = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                rc = main([str(a) for a in argv])
+            except SystemExit as exc:
+                rc = exc.code
+    finally:
+        os.chdir(old)
+    return rc, err.getvalue()
+
+
+def leaf_commands():
+    """{'surrogate train': its parser} for every leaf command of the command line."""
+    out = {}
+
+    def walk(p, words):
+        subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs:
+            out[" ".join(words)] = p
+            return
+        for name, sp in subs[0].choices.items():
+            walk(sp, words + [name])
+    walk(build_parser(), [])
+    return out
+
+
+def snapshot(d: Path) -> dict:
+    """Every path under `d` with its content (files) and mode: what a refusal must leave alone."""
+    snap = {".": oct(d.stat().st_mode)}
+    for p in sorted(d.rglob("*")):
+        snap[str(p.relative_to(d))] = (oct(p.stat().st_mode), p.read_bytes() if p.is_file() else None)
+    return snap
+
+
+def user_folder(d: Path) -> Path:
+    (d / "evaluation").mkdir(parents=True)
+    (d / "a.txt").write_text("keep\n")
+    (d / "evaluation" / "b.txt").write_text("keep\n")
+    d.chmod(0o700)
+    return d
+
+
+# ----------------------------------------------------------------------------- the table
+def test_every_command_that_writes_a_folder_is_owned():
+    leaves = leaf_commands()
+    writes = {name: [a.dest for a in p._actions if a.dest in OUTPUT_DIR_FLAGS] for name, p in leaves.items()}
+    writes = {k: v for k, v in writes.items() if v}
+    assert set(writes) == set(OWNERS), "a command writes a folder that the ownership table does not know"
+    for name, dests in writes.items():
+        assert dests == [OWNERS[name].field], name
+    for name, owner in OWNERS.items():
+        if owner.policy == "replace":
+            assert any(a.dest == "overwrite" for a in leaves[name]._actions), name
+
+
+# ----------------------------------------------------------------------------- refusals, every command
+@pytest.mark.parametrize("command", sorted(OWNERS))
+def test_a_foreign_folder_is_refused_and_left_alone(command, tmp_path):
+    d = user_folder(tmp_path / "mine")
+    before = snapshot(d)
+    t0 = time.perf_counter()
+    rc, err = run(argv_of(command, d) + (["--overwrite"] if OWNERS[command].policy == "replace" else []),
+                  cwd=tmp_path)
+    assert rc == 2, err
+    assert f"error: {OWNERS[command].field}:" in err and "not empty" in err
+    assert time.perf_counter() - t0 < 20          # refused before any work
+    assert snapshot(d) == before
+
+
+@pytest.mark.parametrize("command", sorted(OWNERS))
+def test_a_folder_of_another_command_is_refused(command, tmp_path):
+    d = tmp_path / "theirs"
+    d.mkdir()
+    other = "dataset build" if command != "dataset build" else "search"
+    write_marker(d, other)
+    (d / "x.json").write_text("{}")
+    before = snapshot(d)
+    rc, err = run(argv_of(command, d), cwd=tmp_path)
+    assert rc == 2 and f"`cage-env {other}`" in err, err
+    assert snapshot(d) == before
+
+
+# ----------------------------------------------------------------------------- the decision
+STATES = ("missing", "empty", "marker only", "own unfinished", "own finished", "legacy", "foreign",
+          "other command", "bad marker")
+
+
+def make_state(d: Path, command: str, state: str) -> None:
+    owner = OWNERS[command]
+    if state == "missing":
+        return
+    d.mkdir()
+    if state in ("marker only", "own unfinished", "own finished"):
+        write_marker(d, command)
+    if state == "own unfinished":
+        (d / "notes.txt").write_text("x")
+    if state in ("own finished", "legacy"):
+        name = (owner.finished or owner.signature)[0].replace("*", "x")
+        (d / name).write_text("{}")
+    if state == "foreign":
+        (d / "a.txt").write_text("x")
+    if state == "other command":
+        write_marker(d, "geometry" if command != "geometry" else "simulate")
+    if state == "bad marker":
+        (d / MARKER).write_text("[1, 2]")
+
+
+def expected(command: str, state: str, overwrite: bool) -> bool:
+    if state in ("foreign", "other command", "bad marker"):
+        return False
+    if OWNERS[command].policy == "replace" and state in ("own finished", "legacy"):
+        return overwrite
+    return True
+
+
+@pytest.mark.parametrize("command", sorted(OWNERS))
+@pytest.mark.parametrize("state", STATES)
+@pytest.mark.parametrize("overwrite", (False, True))
+def test_claim_over_every_policy_and_folder_state(command, state, overwrite, tmp_path):
+    d = tmp_path / "out"
+    make_state(d, command, state)
+    d.mkdir(exist_ok=True)          # the output check creates a missing folder before the claim
+    names = sorted(p.name for p in d.iterdir())
+    if expected(command, state, overwrite):
+        claim(command, OWNERS[command].field, d, overwrite=overwrite)
+        assert json.loads((d / MARKER).read_text())["command"] == command
+    else:
+        with pytest.raises(InputError) as exc:
+            claim(command, OWNERS[command].field, d, overwrite=overwrite)
+        assert exc.value.field == OWNERS[command].field
+        assert sorted(p.name for p in d.iterdir()) == names
+
+
+# ----------------------------------------------------------------------------- a retrained model
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory, warm):
+    """A dataset of 12 window runs of 0.02 s (the shipped ones predate the current metrics)."""
+    out = tmp_path_factory.mktemp("integrity") / "ds"
+    rc, err = run(["dataset", "build", "--n", "12", "--duration", "0.02", "--settle", "0.01", "--workers", "0",
+                   "--no-progress", "--out", out])
+    assert rc == 0, err
+    return out
+
+
+def test_retraining_replaces_only_the_models_files_atomically(tiny, tmp_path, monkeypatch):
+    m = tmp_path / "m"
+    rc, err = run(argv_of("surrogate train", m, tiny))
+    assert rc == 0, err
+    first = (m / "model.json").read_bytes()
+    rc, err = run(argv_of("surrogate train", m, tiny))
+    assert rc == 2 and "--overwrite" in err
+    (m / "evaluation").mkdir()
+    (m / "evaluation" / "b.txt").write_text("keep\n")
+    (m / "README.md").write_text("keep\n")
+    m.chmod(0o700)
+    own = {n: (m / n).read_bytes() for n in ("model.json", "members.pt", "split.json", "training_curve.json")}
+    # a failure while the new files are written leaves the old model whole
+    import cage_env.owned as owned
+    real, calls = owned.atomic_write, []
+
+    def failing(path, data):
+        calls.append(path)
+        if len(calls) == 4:
+            raise OSError(28, "No space left on device")
+        return real(path, data)
+    monkeypatch.setattr(owned, "atomic_write", failing)
+    rc, err = run(argv_of("surrogate train", m, tiny) + ["--overwrite", "--seed", "1"])
+    assert rc == 1 and "no space left" in err.lower()
+    monkeypatch.undo()
+    assert {n: (m / n).read_bytes() for n in own} == own
+    assert not list(m.glob(".tmp-*"))
+    assert run(argv_of("surrogate train", m, tiny) + ["--overwrite", "--seed", "1"])[0] == 0
+    assert (m / "model.json").read_bytes() != first
+    assert (m / "evaluation" / "b.txt").read_text() == "keep\n" and (m / "README.md").read_text() == "keep\n"
+    assert oct(m.stat().st_mode & 0o777) == oct(0o700)
+    from surrogate import load_model
+    load_model(m)
+
+
+def test_a_dotdot_path_moves_nothing(tmp_path):
+    a = tmp_path / "a"
+    a.mkdir()
+    (a / "u.txt").write_text("keep\n")
+    rc, err = run(argv_of("surrogate train", f"{a}/b/.."))
+    assert rc == 2 and "not empty" in err
+    assert sorted(p.name for p in a.iterdir()) == ["u.txt"]       # the probe's b/ removed again
+
+
+def test_own_outputs_are_resumed_without_a_flag(tiny, tmp_path):
+    d = tmp_path / "ds"
+    shutil.copytree(tiny, d)
+    rc, err = run(argv_of("dataset build", d)[:-2] + ["--n", "13", "--out", d])
+    assert rc == 0, err
+    s = tmp_path / "sim"
+    for _ in range(2):
+        assert run(argv_of("simulate", s))[0] == 0
+    assert json.loads((s / MARKER).read_text())["command"] == "simulate"
+
+
+def test_documented_lines_on_the_shipped_folders(tmp_path):
+    """The README and docs lines that write into the shipped folders pass the output check on a
+    copy of them (with --overwrite where they replace a model), and fail without it."""
+    import re
+    import shlex
+    from cage_env.cli.app import check_args
+    for rel in ("data/window", "data/crown", "data/window_replicates", "data/crown_replicates",
+                "models/window", "models/crown"):
+        shutil.copytree(ROOT / rel, tmp_path / rel, ignore=shutil.ignore_patterns("*.parquet", "members.pt"))
+    lines = []
+    for doc in ("README.md", "data/README.md", "models/README.md", *map(str, (ROOT / "docs").glob("*.md"))):
+        for line in (ROOT / doc).read_text().splitlines():
+            for part in line.split("&&"):
+                m = re.search(r"cage-env (.*?--(?:out|plots) (?:data|models)/\S+.*)$", part)
+                if m:
+                    lines.append(shlex.split(m.group(1).split("#")[0]))
+    assert len(lines) >= 8
+    old = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        for argv in lines:
+            check_args(build_parser(argv).parse_args(argv))
+            if "--overwrite" in argv:
+                argv = [a for a in argv if a != "--overwrite"]
+                with pytest.raises(InputError, match="--overwrite"):
+                    check_args(build_parser(argv).parse_args(argv))
+    finally:
+        os.chdir(old)
+    for rel in ("models/window", "models/crown", "data/window", "data/crown"):
+        assert (ROOT / rel / MARKER).is_file(), rel
+
+
+# ----------------------------------------------------------------------------- output paths probed
+def output_flags():
+    """(command, flag, argv with that flag under /proc) for every output flag of every command."""
+    cases = []
+    for command in sorted(OWNERS):
+        argv = argv_of(command, "/proc/cage-env-x")
+        cases.append((command, OWNERS[command].field, argv))
+    for name, p in leaf_commands().items():
+        for a in p._actions:
+            if a.dest in OUTPUT_FILE_FLAGS:
+                assert name == "search", f"add {name} --{a.dest} to this table"
+                argv = argv_of("search", "unused")[:-2] + [f"--{a.dest}", "/proc/cage-env-x/s.journal"]
+                cases.append((name, a.dest, argv))
+    return cases
+
+
+@pytest.mark.parametrize("command,flag,argv", output_flags(), ids=lambda v: v if isinstance(v, str) else None)
+def test_an_unwritable_output_is_refused_before_any_work(command, flag, argv, tmp_path):
+    t0 = time.perf_counter()
+    rc, err = run(argv, cwd=tmp_path)
+    assert rc == 2 and f"error: {flag}:" in err and "Traceback" not in err, err
+    assert time.perf_counter() - t0 < 20
+    assert not os.path.exists("/proc/cage-env-x")
+
+
+def test_the_simulate_example_is_refused_at_once(tmp_path):
+    t0 = time.perf_counter()
+    rc, err = run(["simulate", *SIM, "--duration", "1", "--save", "/proc/x"], cwd=tmp_path)
+    assert rc == 2 and "error: save:" in err
+    assert time.perf_counter() - t0 < 5
+
+
+@pytest.mark.parametrize("flag", ("out", "storage"))
+def test_a_failed_probe_removes_the_folders_it_created(flag, tmp_path, monkeypatch):
+    import cage_env.outputs as outputs
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+    monkeypatch.setattr(outputs, "open", refuse, raising=False)
+    target = tmp_path / "new" / "deeper"
+    argv = argv_of("search", target)
+    if flag == "storage":
+        argv = argv[:-2] + ["--storage", str(target / "s.journal")]
+    rc, err = run(argv, cwd=tmp_path)
+    assert rc == 2 and f"error: {flag}:" in err and "Permission denied" in err
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_path_under_a_file_is_refused(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    for command in ("simulate", "surrogate train"):
+        rc, err = run(argv_of(command, f / "sub"), cwd=tmp_path)
+        assert rc == 2 and "not a folder" in err, err
