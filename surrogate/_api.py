@@ -93,6 +93,10 @@ class SurrogateEvaluator:
         bad = [k for k in REQUIRED_METRICS if k not in metrics]
         if bad:
             return Evaluation("failed", f"non-finite prediction: {', '.join(bad)}", metrics)
+        from cage_env.metrics import out_of_range
+        wrong = out_of_range(metrics)
+        if wrong:       # a model that predicts the impossible has no result here, only the reason
+            return Evaluation("failed", "prediction outside the physical range: " + "; ".join(wrong), metrics)
         return Evaluation("ok", "", metrics, meta={"model": str(self.model.path)})
 
     def describe(self) -> dict:

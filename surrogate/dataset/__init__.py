@@ -189,7 +189,7 @@ def info(path) -> dict:
     """Counts, failures, input ranges, versions and builds of a dataset. Read-only: nothing in the
     directory is written, locked or recovered (a killed build's journal rows are counted as they
     are; the next build moves them into a chunk), so a shipped dataset stays as it is in git."""
-    st = DatasetStore(path)
+    st = DatasetStore(path, field="dir")
     df = st.read(include_journal=True)
     m = st.manifest
     from ..families import get_family

@@ -112,12 +112,18 @@ def is_dataset(path) -> bool:
     return (Path(path) / MANIFEST).is_file()
 
 
-def read_manifest(path) -> dict:
+def read_manifest(path, field: str = "data") -> dict:
+    """The manifest of dataset `path`, checked against its schema (`surrogate.checks`); a
+    missing, unreadable or malformed one is an InputError naming `field` and the file."""
+    from ..checks import FileSchemaError, check_manifest, read_json
     p = Path(path) / MANIFEST
     if not p.is_file():
-        raise InputError("data", f"{path} is not a dataset directory (no {MANIFEST}); "
-                                 "build one with: cage-env dataset build --family window --n N --out DIR")
-    return json.loads(p.read_text())
+        raise InputError(field, f"{path} is not a dataset directory (no {MANIFEST}); "
+                                "build one with: cage-env dataset build --family window --n N --out DIR")
+    try:
+        return check_manifest(read_json(p, field), p)
+    except FileSchemaError as exc:
+        raise InputError(field, str(exc)) from None
 
 
 class DatasetStore:
@@ -127,9 +133,10 @@ class DatasetStore:
     `DatasetStore(path)` for reading an existing one.
     """
 
-    def __init__(self, path, manifest: dict | None = None):
+    def __init__(self, path, manifest: dict | None = None, field: str = "data"):
         self.path = Path(path)
-        self.manifest = manifest if manifest is not None else read_manifest(self.path)
+        self.field = field              # the flag that named the folder: what an error names
+        self.manifest = manifest if manifest is not None else read_manifest(self.path, field)
         self.family = self.manifest["family"]
         self._lock_fh = None
         self._journal_fh = None
@@ -167,24 +174,40 @@ class DatasetStore:
     def chunk_files(self) -> list[Path]:
         return sorted(self.path.glob("part-*.parquet"))
 
-    def _read_chunk(self, f: Path):
+    def _table(self, f: Path, columns=None):
+        """One chunk, read with the family's schema; a file that is not such a Parquet part
+        (zeroed, truncated, another table) is an InputError naming the file."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
-        return pq.read_table(f, schema=arrow_schema(self.family))
+        try:
+            if columns is None:
+                return pq.read_table(f, schema=arrow_schema(self.family))
+            return pq.read_table(f, columns=columns)
+        except (pa.ArrowException, OSError, KeyError) as exc:
+            raise InputError(self.field, f"{f}: not a Parquet part of this {self.family} dataset "
+                                         f"({str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__})") from None
+
+    def _read_chunk(self, f: Path):
+        return self._table(f)
 
     def journal_rows(self) -> list[dict]:
-        """Complete lines of the journal (a torn last line is ignored)."""
+        """Complete lines of the journal, each checked (`surrogate.checks.check_journal_row`).
+        A torn last line (no newline: a build killed while writing it) is dropped; a complete
+        line that is not a run's JSON object is an InputError naming the file and line."""
+        from ..checks import FileSchemaError, check_journal_row
         p = self.path / JOURNAL
         if not p.is_file():
             return []
         rows = []
         with open(p, "rb") as fh:
-            for line in fh:
+            for i, line in enumerate(fh, 1):
                 if not line.endswith(b"\n"):
                     break
                 try:
-                    rows.append(json.loads(line))
-                except json.JSONDecodeError:
-                    continue
+                    rows.append(check_journal_row(json.loads(line), p, i))
+                except (UnicodeDecodeError, ValueError) as exc:     # FileSchemaError, JSONDecodeError
+                    msg = str(exc) if isinstance(exc, FileSchemaError) else f"{p}: line {i}: not JSON ({exc})"
+                    raise InputError(self.field, msg) from None
         return rows
 
     def recover(self) -> dict:
@@ -208,10 +231,9 @@ class DatasetStore:
         return {"tmp_removed": len(tmp), "journal_recovered": len(uniq)}
 
     def _chunk_ids(self) -> set:
-        import pyarrow.parquet as pq
         ids = set()
         for f in self.chunk_files():
-            ids.update(pq.read_table(f, columns=["run_id"]).column(0).to_pylist())
+            ids.update(self._table(f, ["run_id"]).column(0).to_pylist())
         return ids
 
     def finished_ids(self) -> set:
@@ -272,11 +294,10 @@ class DatasetStore:
         self._update_manifest()
 
     def _update_manifest(self, **extra) -> None:
-        import pyarrow.parquet as pq
         chunks = []
         n = n_ok = 0
         for f in self.chunk_files():
-            t = pq.read_table(f, columns=["status"])
+            t = self._table(f, ["status"])
             k = t.num_rows
             ok = sum(1 for s in t.column(0).to_pylist() if s == "ok")
             chunks.append({"file": f.name, "rows": k, "ok": ok})
@@ -333,7 +354,7 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
     if p.exists() and not p.is_dir():
         raise InputError("out", f"{p} exists and is not a directory")
     if is_dataset(p):
-        m = read_manifest(p)
+        m = read_manifest(p, "out")
         given = {"family": family, "duration": duration, "settle": settle, "seed": seed}
         have = {"family": m["family"], "duration": m["duration"], "settle": m["settle"], "seed": m["seed"]}
         for k, v in given.items():
@@ -350,7 +371,7 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
         if m.get("physics_version") != physics_version:
             raise InputError("out", f"{p} holds runs of physics_version {m.get('physics_version')}, the simulator "
                                     f"is physics_version {physics_version}; build into a new directory")
-        st = DatasetStore(p, m)
+        st = DatasetStore(p, m, field="out")
     else:
         if not create:
             raise InputError("data", f"{p} is not a dataset directory")
@@ -370,7 +391,7 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
              "duration": d, "settle": s, "run_length": rule, "seed": sd, "physics_version": physics_version,
              "package_version": __version__, "created": _now(), "doe": doe.describe(family, sd),
              "columns": {n: k for n, k in columns(family)}, "n_requested": 0, "builds": []}
-        st = DatasetStore(p, m)
+        st = DatasetStore(p, m, field="out")
         st.lock()
         st._update_manifest()
         return st

@@ -385,12 +385,36 @@ class EnsembleModel:
     @classmethod
     def load(cls, path):
         torch = _torch()
+        from ..checks import FileSchemaError, check_model_meta
         p = Path(path)
-        meta = json.loads((p / "model.json").read_text())
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{p}/model.json is not a {FORMAT} model")
-        sds = torch.load(p / "members.pt", weights_only=True)
-        return cls(p, meta, sds)
+        f = p / "model.json"
+        try:
+            meta = json.loads(f.read_text())
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise FileSchemaError(f"{f}: not readable JSON ({exc})") from None
+        check_model_meta(meta, f)
+        w = p / "members.pt"
+        try:
+            sds = torch.load(w, weights_only=True)
+        except FileNotFoundError:
+            raise
+        except Exception as exc:        # torch raises RuntimeError, EOFError, pickle and zip errors
+            raise FileSchemaError(f"{w}: not a readable torch file ({type(exc).__name__}: "
+                                  f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+        if not isinstance(sds, (list, tuple)) or len(sds) != meta["members"]:
+            raise FileSchemaError(f"{w}: expected {meta['members']} member state dicts (model.json field "
+                                  f"'members'), got {len(sds) if isinstance(sds, (list, tuple)) else type(sds).__name__}")
+        try:
+            model = cls(p, meta, sds)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+            raise FileSchemaError(f"{w}: the member weights do not fit model.json ({type(exc).__name__}: "
+                                  f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+        n_in, n_out = model.net.Ws[0].shape[1], model.net.Ws[-1].shape[2]
+        if n_in != len(meta["features"]) or n_out != 2 * len(meta["network_outputs"]):
+            raise FileSchemaError(f"{w}: weights of {n_in} inputs and {n_out // 2} outputs; model.json fields "
+                                  f"'features' and 'network_outputs' name {len(meta['features'])} and "
+                                  f"{len(meta['network_outputs'])}")
+        return model
 
     def training_ids(self) -> set:
         f = self.path / "split.json"
