@@ -349,3 +349,160 @@ def test_a_path_under_a_file_is_refused(tmp_path):
     for command in ("simulate", "surrogate train"):
         rc, err = run(argv_of(command, f / "sub"), cwd=tmp_path)
         assert rc == 2 and "not a folder" in err, err
+
+
+# ----------------------------------------------------------------------------- files read back
+def _zero(p):
+    p.write_bytes(b"\0" * p.stat().st_size)
+
+
+def _half(p):
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+
+
+def _journal(text):
+    def f(d):
+        (d / "_journal.jsonl").write_text(text)
+    return f
+
+
+def _manifest(edit):
+    def f(d):
+        p = d / "_manifest.json"
+        if callable(edit):
+            m = json.loads(p.read_text())
+            edit(m)
+            p.write_text(json.dumps(m))
+        else:
+            p.write_text(edit)
+    return f
+
+
+DATASET_DAMAGE = {
+    "zeroed part": lambda d: _zero(sorted(d.glob("part-*.parquet"))[0]),
+    "truncated part": lambda d: _half(sorted(d.glob("part-*.parquet"))[0]),
+    "empty part": lambda d: sorted(d.glob("part-*.parquet"))[0].write_bytes(b""),
+    "manifest not JSON": _manifest("{not json"),
+    "manifest a list": _manifest("[1, 2]"),
+    "manifest family": _manifest(lambda m: m.update(family="bogus")),
+    "manifest seed": _manifest(lambda m: m.update(seed="x")),
+    "manifest duration": _manifest(lambda m: m.update(duration=-1)),
+    "journal line a list": _journal('[1, 2]\n'),
+    "journal line not JSON": _journal('{"run_id": \n'),
+    "journal line without run_id": _journal('{"status": "ok"}\n'),
+}
+FILE_OF = {"part": "part-", "manifest": "_manifest.json", "journal": "_journal.jsonl"}
+
+
+def dataset_readers(d, tmp):
+    return {"dataset info": (["dataset", "info", d], "dir"),
+            "dataset build": (["dataset", "build", "--n", "12", "--duration", "0.02", "--settle", "0.01",
+                               "--workers", "0", "--no-progress", "--out", d], "out"),
+            "surrogate train": (["surrogate", "train", "--data", d, "--members", "1", "--epochs", "1",
+                                 "--out", tmp / "m"], "data")}
+
+
+@pytest.mark.parametrize("damage", sorted(DATASET_DAMAGE))
+def test_a_damaged_dataset_is_refused_naming_the_file(damage, tiny, tmp_path):
+    for reader, (argv, field) in dataset_readers(tmp_path / "ds", tmp_path).items():
+        d = tmp_path / "ds"
+        shutil.rmtree(d, ignore_errors=True)
+        shutil.copytree(tiny, d)
+        DATASET_DAMAGE[damage](d)
+        rc, err = run(argv, cwd=tmp_path)
+        lines = [ln for ln in err.splitlines() if "error" in ln]
+        assert rc == 2 and "Traceback" not in err, (reader, err)
+        assert len(lines) == 1 and f"error: {field}:" in lines[0], (reader, err)
+        assert next(f for k, f in FILE_OF.items() if k in damage) in lines[0], (reader, err)
+
+
+def test_a_torn_last_journal_line_is_recovered(tiny, tmp_path):
+    d = tmp_path / "ds"
+    shutil.copytree(tiny, d)
+    (d / "_journal.jsonl").write_text('{"run_id": "abc", "sta')      # killed while writing it
+    rc, err = run(["dataset", "info", d])
+    assert rc == 0, err
+    rc, err = run(dataset_readers(d, tmp_path)["dataset build"][0])
+    assert rc == 0, err
+    assert not (d / "_journal.jsonl").exists()
+
+
+def _meta(edit):
+    def f(m):
+        p = m / "model.json"
+        meta = json.loads(p.read_text())
+        edit(meta)
+        p.write_text(json.dumps(meta))
+    return f
+
+
+def _out(field, value, i=0):
+    return _meta(lambda m: m["outputs"][i].update({field: value}))
+
+
+def _members(obj):
+    def f(m):
+        import torch
+        torch.save(obj, m / "members.pt")
+    return f
+
+
+MODEL_DAMAGE = {
+    "model.json not JSON": lambda m: (m / "model.json").write_text("{"),
+    "model.json a list": lambda m: (m / "model.json").write_text("[]"),
+    "model.json kind": _out("kind", "bogus"),
+    "model.json scale": _out("scale", -1.0),
+    "model.json z_std": _out("z_std", 0.0),
+    "model.json std_scale": _out("std_scale", None),
+    "model.json z_mean": _out("z_mean", "x"),
+    "model.json constant": _out("constant", "no"),
+    "model.json family": _meta(lambda m: m.update(family="bogus")),
+    "model.json features": _meta(lambda m: m.update(features=m["features"][:-1])),
+    "model.json x_std": _meta(lambda m: m["x_std"].__setitem__(0, 0.0)),
+    "model.json members": _meta(lambda m: m.update(members=0)),
+    "model.json hidden": _meta(lambda m: m.update(hidden="wide")),
+    "model.json network_outputs": _meta(lambda m: m.update(network_outputs=m["network_outputs"][:-1])),
+    "members.pt truncated": lambda m: _half(m / "members.pt"),
+    "members.pt zeroed": lambda m: _zero(m / "members.pt"),
+    "members.pt empty": lambda m: (m / "members.pt").write_bytes(b""),
+    "members.pt another object": _members({"a": 1}),
+    "members.pt too few members": lambda m: _members([__import__("torch").load(
+        m / "members.pt", weights_only=True)[0]])(m),
+}
+
+
+def model_readers(m):
+    cond = ["--fa", "50", "--fr", "100", "--rpm", "3000"]
+    return {"surrogate predict": ["surrogate", "predict", "--model", m, "--layout", "circle", *cond],
+            "search surrogate": ["search", "--backend", "surrogate", "--model", m, *cond, "--trials", "1"],
+            "search assisted": ["search", "--backend", "assisted", "--model", m, *cond, "--trials", "1",
+                                "--duration", "0.02"],
+            "surrogate evaluate": ["surrogate", "evaluate", "--model", m, "--data", DATA, "--no-baselines"]}
+
+
+@pytest.mark.parametrize("damage", sorted(MODEL_DAMAGE))
+def test_a_damaged_model_is_refused_naming_the_file(damage, tmp_path):
+    m = tmp_path / "m"
+    shutil.copytree(MODEL, m)
+    MODEL_DAMAGE[damage](m)
+    for reader, argv in model_readers(m).items():
+        rc, err = run(argv, cwd=tmp_path)
+        lines = [ln for ln in err.splitlines() if "error" in ln]
+        assert rc == 2 and "Traceback" not in err, (reader, err)
+        assert len(lines) == 1 and "error: model:" in lines[0], (reader, err)
+        assert damage.split()[0] in lines[0], (reader, err)
+
+
+def test_a_prediction_outside_the_physical_range_is_a_failed_trial(tmp_path):
+    """A model whose whirl radius comes out negative: every trial FAIL with the reason."""
+    m = tmp_path / "m"
+    shutil.copytree(MODEL, m)
+    _meta(lambda meta: [s.update(kind="linear", scale=1.0, z_mean=-100.0, z_std=1e-6)
+                        for s in meta["outputs"] if s["name"] == "whirl_radius_mm"])(m)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        rc = main(["search", "--backend", "surrogate", "--model", str(m), "--fa", "50", "--fr", "100",
+                   "--rpm", "3000", "--trials", "3", "--storage", str(tmp_path / "s.journal"), "--json"])
+    res = json.loads(out.getvalue())
+    assert rc == 0 and res["n_complete"] == 0 and res["n_failed"] == 3 and not res["pareto"]
+    assert all("outside the physical range: whirl_radius_mm" in f["reason"] for f in res["failures"])

@@ -104,9 +104,9 @@ def surrogate_run_length(args, family: str) -> tuple:
     try:
         path = Path(args.model) if args.model else default_model_path(family)
         ds = json.loads((path / "model.json").read_text()).get("dataset", {})
-    except (OSError, ValueError):
-        return None, None               # the evaluator says what is wrong with the model
-    return ds.get("duration"), ds.get("settle")
+        return ds.get("duration"), ds.get("settle")
+    except (OSError, ValueError, AttributeError):
+        return None, None               # the evaluator's schema check says what is wrong with the model
 
 
 def config_from_args(args):

@@ -143,7 +143,7 @@ def build(out, family: str = "window", n: int = 16, workers: int = 1, scheduler:
     # anything is stored: checked at the slowest speed, where a cage revolution takes longest
     from cage_env.families import check_over_range
     from .store import is_dataset, read_manifest
-    have = read_manifest(out) if is_dataset(out) else {"family": family, "duration": None, "settle": None}
+    have = read_manifest(out, "out") if is_dataset(out) else {"family": family, "duration": None, "settle": None}
     note = check_over_range(family, have["duration"] if duration is None else duration,
                             have["settle"] if settle is None else settle, rule=rule_of(have))
     if note and on_note is not None:
