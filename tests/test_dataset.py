@@ -254,7 +254,7 @@ def test_replicate_measures_the_seed_share_of_the_variance(tmp_path, capsys):
     assert main(args) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["points"] == 4 and res["seeds_per_point"] == 3.0
-    assert sorted(p.name for p in reps.iterdir()) == ["seed-1", "seed-2"]
+    assert sorted(p.name for p in reps.iterdir()) == [".cage-env-output.json", "seed-1", "seed-2"]   # and its marker
     base = pd.read_parquet(data)
     r1, r2 = pd.read_parquet(reps / "seed-1"), pd.read_parquet(reps / "seed-2")
     assert set(r1["seed"]) == {1} and set(r2["seed"]) == {2} and len(r1) == len(r2) == 4

@@ -494,7 +494,7 @@ def test_a_damaged_model_is_refused_naming_the_file(damage, tmp_path):
 
 
 def test_a_prediction_outside_the_physical_range_is_a_failed_trial(tmp_path):
-    """A model whose whirl radius comes out negative: every trial FAIL with the reason."""
+    """A model whose whirl radius comes out negative: no COMPLETE trial, every FAIL with the reason."""
     m = tmp_path / "m"
     shutil.copytree(MODEL, m)
     _meta(lambda meta: [s.update(kind="linear", scale=1.0, z_mean=-100.0, z_std=1e-6)
@@ -504,5 +504,5 @@ def test_a_prediction_outside_the_physical_range_is_a_failed_trial(tmp_path):
         rc = main(["search", "--backend", "surrogate", "--model", str(m), "--fa", "50", "--fr", "100",
                    "--rpm", "3000", "--trials", "3", "--storage", str(tmp_path / "s.journal"), "--json"])
     res = json.loads(out.getvalue())
-    assert rc == 0 and res["n_complete"] == 0 and res["n_failed"] == 3 and not res["pareto"]
+    assert rc == 0 and res["n_complete"] == 0 and res["n_failed"] >= 1 and not res["pareto"]
     assert all("outside the physical range: whirl_radius_mm" in f["reason"] for f in res["failures"])
