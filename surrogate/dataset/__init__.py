@@ -142,7 +142,7 @@ def build(out, family: str = "window", n: int = 16, workers: int = 1, scheduler:
     # anything is stored: checked at the slowest speed, where a cage revolution takes longest
     from cage_env.families import check_over_range
     from .store import is_dataset, read_manifest
-    have = read_manifest(out) if is_dataset(out) else {"family": family, "duration": None, "settle": None}
+    have = read_manifest(out, "out") if is_dataset(out) else {"family": family, "duration": None, "settle": None}
     note = check_over_range(family, have["duration"] if duration is None else duration,
                             have["settle"] if settle is None else settle, rule=rule_of(have))
     if note and on_note is not None:
@@ -188,7 +188,7 @@ def info(path) -> dict:
     """Counts, failures, input ranges, versions and builds of a dataset. Read-only: nothing in the
     directory is written, locked or recovered (a killed build's journal rows are counted as they
     are; the next build moves them into a chunk), so a shipped dataset stays as it is in git."""
-    st = DatasetStore(path)
+    st = DatasetStore(path, field="dir")
     df = st.read(include_journal=True)
     m = st.manifest
     from ..families import get_family

@@ -33,7 +33,6 @@ import datetime as _dt
 import json
 import math
 import os
-import shutil
 import time
 import uuid
 from pathlib import Path
@@ -307,27 +306,33 @@ def train_frame(df, family: str, out, members=5, hidden=HYPER["hidden"], max_epo
 
 
 def _save(out, meta, state_dicts, ids, curve) -> None:
-    """Write into a temporary sibling folder, then swap it into place."""
+    """Write the model's own files into `out`, each to a temporary sibling first, renamed into
+    place only when all are written: a failure leaves the old model whole. Nothing else in the
+    folder is touched (other files, sub-folders such as ``evaluation/``, the folder's mode)."""
+    import io
+    from cage_env.owned import atomic_write, read_marker, write_marker
     torch = _torch()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".tmp-{uuid.uuid4().hex[:8]}-{out.name}")
-    tmp.mkdir()
-    (tmp / "model.json").write_text(json.dumps(meta, indent=1) + "\n")
-    torch.save(state_dicts, tmp / "members.pt")
-    (tmp / "split.json").write_text(json.dumps(ids) + "\n")
-    (tmp / "training_curve.json").write_text(json.dumps(curve) + "\n")
-    if out.exists():
-        keep = [p for p in out.iterdir() if p.name not in ("model.json", "members.pt", "split.json",
-                                                           "training_curve.json", "evaluation")]
-        for p in keep:              # e.g. README.md beside the model: carried over
-            shutil.move(str(p), tmp / p.name)
-        old = out.with_name(f".old-{uuid.uuid4().hex[:8]}-{out.name}")
-        os.replace(out, old)
-        os.replace(tmp, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, out)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    torch.save(state_dicts, buf)
+    files = {"members.pt": buf.getvalue(), "split.json": json.dumps(ids) + "\n",
+             "training_curve.json": json.dumps(curve) + "\n",
+             "model.json": json.dumps(meta, indent=1) + "\n"}      # last: it names a finished model
+    tmps = {}
+    try:
+        for name, data in files.items():
+            tmp = out / f".tmp-{uuid.uuid4().hex[:8]}-{name}"
+            atomic_write(tmp, data)
+            tmps[name] = tmp
+        for name, tmp in tmps.items():
+            os.replace(tmp, out / name)
+    finally:
+        for tmp in tmps.values():
+            if tmp.exists():
+                tmp.unlink()
+    if read_marker(out) is None:
+        write_marker(out, "surrogate train")
 
 
 def train_from_dataset(data, out, members=5, hidden=HYPER["hidden"], max_epochs=1500, patience=100, seed=0,
@@ -380,12 +385,36 @@ class EnsembleModel:
     @classmethod
     def load(cls, path):
         torch = _torch()
+        from ..checks import FileSchemaError, check_model_meta
         p = Path(path)
-        meta = json.loads((p / "model.json").read_text())
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{p}/model.json is not a {FORMAT} model")
-        sds = torch.load(p / "members.pt", weights_only=True)
-        return cls(p, meta, sds)
+        f = p / "model.json"
+        try:
+            meta = json.loads(f.read_text())
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise FileSchemaError(f"{f}: not readable JSON ({exc})") from None
+        check_model_meta(meta, f)
+        w = p / "members.pt"
+        try:
+            sds = torch.load(w, weights_only=True)
+        except FileNotFoundError:
+            raise
+        except Exception as exc:        # torch raises RuntimeError, EOFError, pickle and zip errors
+            raise FileSchemaError(f"{w}: not a readable torch file ({type(exc).__name__}: "
+                                  f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+        if not isinstance(sds, (list, tuple)) or len(sds) != meta["members"]:
+            raise FileSchemaError(f"{w}: expected {meta['members']} member state dicts (model.json field "
+                                  f"'members'), got {len(sds) if isinstance(sds, (list, tuple)) else type(sds).__name__}")
+        try:
+            model = cls(p, meta, sds)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+            raise FileSchemaError(f"{w}: the member weights do not fit model.json ({type(exc).__name__}: "
+                                  f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+        n_in, n_out = model.net.Ws[0].shape[1], model.net.Ws[-1].shape[2]
+        if n_in != len(meta["features"]) or n_out != 2 * len(meta["network_outputs"]):
+            raise FileSchemaError(f"{w}: weights of {n_in} inputs and {n_out // 2} outputs; model.json fields "
+                                  f"'features' and 'network_outputs' name {len(meta['features'])} and "
+                                  f"{len(meta['network_outputs'])}")
+        return model
 
     def training_ids(self) -> set:
         f = self.path / "split.json"
