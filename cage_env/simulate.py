@@ -6,6 +6,7 @@ series into the metric keys (`metrics.py`).
 """
 from __future__ import annotations
 
+import io
 import math
 import time
 from dataclasses import dataclass, field
@@ -20,6 +21,7 @@ from .families import family_of, run_budget
 from .fidelity import resolve as resolve_fidelity
 from .inputs import Condition, CrownDesign, InitialState, PhysicsOptions, RunOptions, WindowDesign
 from .jsonio import dumps
+from .owned import atomic_write
 from .metrics import ACC_RATE_HZ, IMPACT_SPEED, METRIC_KEYS, compute_metrics, geometric_centre, out_of_range
 from .model import DELTA_MAX_FRAC, build_model
 from .physics import integrator as integ
@@ -60,8 +62,10 @@ class SimulationResult:
         from .plots import save_plots
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(d / "series.npz", **self.series)
-        (d / "result.json").write_text(dumps(self.to_json()))
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **self.series)
+        atomic_write(d / "series.npz", buf.getvalue())
+        atomic_write(d / "result.json", dumps(self.to_json()))
         save_plots(self, d)
         return d
 

@@ -54,7 +54,7 @@ def _records(kind_of_rung, n=32, seed_sd=0.1, rng=None):
                 m["wear_rate_mm3_per_h"] = 10.0 ** m["wear_rate_mm3_per_h"]
                 recs.append({"status": "ok", "case_id": f"window_fid_choose_ref_d{d:02d}_s{s}_{name}",
                              "inputs": {"family": "window", "tag": ["choose", "ref", d, name]},
-                             "metrics": m, "meta": {"process_cpu_s": 40.0 if name == "reference" else 8.0,
+                             "metrics": m, "settings": {"seed": s}, "meta": {"process_cpu_s": 40.0 if name == "reference" else 8.0,
                                                     "cpu_s": 1.0}})
     return recs
 

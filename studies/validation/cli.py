@@ -34,6 +34,7 @@ def cmd_validate(args) -> None:
     from cage_env.cli import emit_json
     from cage_env.errors import InputError
     from cage_env.jsonio import dumps
+    from cage_env.owned import atomic_write
     from pathlib import Path
     from studies.reproduce import runner
     from .plans import STUDIES
@@ -57,11 +58,11 @@ def cmd_validate(args) -> None:
     recs = [dict(r, spec_out=args.out) for r in (runner.read_record(args.out, s["case_id"]) for s in specs) if r]
     result = {"study": args.study, "family": args.family, "counts": counts,
               "analysis": analyse([r for r in recs if r is not None])}
-    Path(args.out, f"{args.study}_{args.family}.json").write_text(dumps(result))
+    atomic_write(Path(args.out, f"{args.study}_{args.family}.json"), dumps(result))
     if args.study == "fidelity":
         from .fidelity import summary
         result["summary"] = summary(result["analysis"])
-        Path(args.out, f"fidelity_{args.family}_summary.json").write_text(dumps(result["summary"]))
+        atomic_write(Path(args.out, f"fidelity_{args.family}_summary.json"), dumps(result["summary"]))
     from .figures import FIGURES
     if args.study in FIGURES:
         FIGURES[args.study](result["analysis"], args.family, Path(args.out, f"{args.study}_{args.family}.png"))

@@ -101,7 +101,7 @@ def _values(recs, family):
         if r.get("status") != "ok":
             continue
         stage, where, i, rung = r["inputs"]["tag"]
-        seed = int(r["case_id"].rsplit("_s", 1)[1].split("_")[0])
+        seed = int(r["settings"]["seed"])
         m = r["metrics"]
         v = []
         for name in OBJECTIVES:
