@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # every layer is present (crown simulator, environments, surrogate): every value is measured
 ALWAYS = ("rhs_us_window", "rhs_evals_per_rev", "window_wall_s_per_sim_s", "rhs_speedup_vs_numpy",
           "solve_ivp_speedup", "worker_scaling_2", "dataset_scaling_2", "jit_cached_s",
-          "rhs_us_crown", "crown_wall_s_per_sim_s", "env_steps_per_s", "surrogate_predictions_per_s")
+          "rhs_us_crown", "crown_wall_s_per_sim_s", "env_steps_per_s", "surrogate_predictions_per_s",
+          "fidelity_speedup_window", "fidelity_speedup_crown")
 
 
 @pytest.fixture(scope="module")
@@ -79,3 +80,15 @@ def test_table_and_results_file(smoke, tmp_path):
     assert md.startswith("# Benchmark results")
     assert md.count("## ") == 2 and "· before" in md and "· after" in md
     assert smoke["machine"]["cpu_model"] in md
+
+
+def test_fidelity_costs_are_per_cage_revolution_of_each_fidelity(smoke):
+    """Each fidelity's CPU per evaluation is its CPU per simulated second times its own run
+    length, and the speedup is the reference's over the screen's."""
+    for family in ("window", "crown"):
+        row = smoke["details"]["fidelity"][family]
+        for fid in ("reference", "screen"):
+            r = row[fid]
+            assert r["cpu_s"] == pytest.approx(r["cpu_s_per_sim_s"] * r["evaluation_s"])
+            assert r["cpu_s_per_cage_rev"] > 0
+        assert smoke[f"fidelity_speedup_{family}"] == pytest.approx(row["reference"]["cpu_s"] / row["screen"]["cpu_s"])

@@ -25,6 +25,8 @@ ROWS = (
     ("jit_cached_s", "s", "warm_up + tiny simulate, cached"),
     ("env_steps_per_s", "1/s", "CageDesign-v1 steps (sim backend, 0.05 s)"),
     ("surrogate_predictions_per_s", "1/s", "surrogate predictions, batched"),
+    ("fidelity_speedup_window", "×", "CPU per evaluation, reference over screen fidelity, window reference case"),
+    ("fidelity_speedup_crown", "×", "the same, crown reference case"),
 )
 
 

@@ -46,20 +46,20 @@ MODES = {
                   ivp_span=2e-4, ours_repeats=1,
                   worker_runs=2, worker_duration=0.002, dataset_runs=2, dataset_duration=0.003,
                   z_values=(8, 14, 20), n_strips=(10, 16), n_patch=(5, 7),
-                  jit_cold=False, env_steps=2, surrogate_batch=256, surrogate_repeats=3),
+                  jit_cold=False, env_steps=2, surrogate_batch=256, surrogate_repeats=3, fidelity_span_s=0.002),
     # cached JIT, no cold-JIT measurement: about a minute on a quiet 2-core machine
     "quick": dict(running_state_s=0.02, window_duration=0.1, crown_duration=0.1, sim_wall_limit_s=20.0,
                   rhs_repeats=15, rhs_target_s=0.3, numpy_repeats=10,
                   ivp_span=0.002, ours_repeats=3,
                   worker_runs=4, worker_duration=0.03, dataset_runs=8, dataset_duration=0.03,
                   z_values=(8, 10, 12, 14, 16, 18, 20), n_strips=(10, 16, 24), n_patch=(5, 7, 9),
-                  jit_cold=False, env_steps=10, surrogate_batch=4096, surrogate_repeats=10),
+                  jit_cold=False, env_steps=10, surrogate_batch=4096, surrogate_repeats=10, fidelity_span_s=0.05),
     "full": dict(running_state_s=0.02, window_duration=0.5, crown_duration=0.5, sim_wall_limit_s=150.0,
                  rhs_repeats=31, rhs_target_s=1.0, numpy_repeats=30,
                  ivp_span=0.002, ours_repeats=5,
                  worker_runs=8, worker_duration=0.03, dataset_runs=48, dataset_duration=0.05,
                  z_values=(8, 10, 12, 14, 16, 18, 20), n_strips=(10, 16, 24), n_patch=(5, 7, 9),
-                 jit_cold=True, env_steps=40, surrogate_batch=4096, surrogate_repeats=30),
+                 jit_cold=True, env_steps=40, surrogate_batch=4096, surrogate_repeats=30, fidelity_span_s=0.05),
 }
 
 WINDOW_CASE = dict(bearing="7005C", layout="circle", fa=50.0, fr=100.0, rpm=3000.0)
@@ -747,6 +747,61 @@ def dataset_scaling(cfg):
         "wall_s_1": r1[1], "wall_s_2": r2[1]}}, []
 
 
+
+# ----------------------------------------------------------------------------- fidelities
+def _fidelity_model(family, fidelity, y0=None):
+    """(model, rung, h_max, rev_s, condition) of the family's reference case at a fidelity."""
+    from cage_env.families import cage_speed_rev_s
+    from cage_env.fidelity import resolve
+    from cage_env.inputs import PhysicsOptions
+    b, design, cond = _window_inputs() if family == "window" else _crown_inputs()
+    _, rung = resolve(fidelity, family)
+    model = _build(b, design, cond, rtol=rung.rtol, physics=PhysicsOptions.parse(rung.physics))
+    if y0 is not None:
+        model.y0 = y0.copy()
+    t_rev = 60.0 / cond.rpm
+    h_max = min(rung.h_max_s if rung.h_max_s is not None else 2e-5, t_rev / 50.0)
+    return model, rung, h_max, 1.0 / cage_speed_rev_s(b, cond.rpm), cond
+
+
+def fidelity_speedup(cfg):
+    """`fidelity_speedup_window`, `fidelity_speedup_crown`: the reference fidelity's CPU per
+    evaluation over the screen fidelity's, at the family's reference design and condition, and
+    each fidelity's CPU per cage revolution (what cost estimates scale). Quick and smoke: both
+    fidelities integrate the same short span from the same state (the end of a short reference
+    run), and their CPU per simulated second (the integrating thread) is scaled by each one's
+    run length; full: whole evaluations, `time.process_time` around `simulate`."""
+    from cage_env.families import run_budget
+    from cage_env.simulate import run_model, simulate, warm_up
+    warm_up()
+    values, details = {}, {}
+    for family in ("window", "crown"):
+        ref, ref_rung, ref_h, rev_s, cond = _fidelity_model(family, "reference")
+        row = {}
+        if cfg["jit_cold"]:          # full mode: whole evaluations
+            b, design, cond = _window_inputs() if family == "window" else _crown_inputs()
+            for fid in ("reference", "screen"):
+                t0 = time.process_time()
+                res = simulate(b, design, cond, fidelity=fid)
+                cpu = time.process_time() - t0
+                revs = res.meta["inputs"]["duration"] / rev_s
+                row[fid] = {"rung": res.meta["rung"]["name"], "cpu_s": cpu, "status": res.status,
+                            "cage_revs": revs, "cpu_s_per_cage_rev": cpu / revs}
+        else:
+            t_set = cfg["running_state_s"]
+            y_set = run_model(ref, t_set, 0.5 * t_set, h_max=ref_h).series["y_final"]
+            span = cfg["fidelity_span_s"]
+            for fid in ("reference", "screen"):
+                model, rung, h_max, _, _ = _fidelity_model(family, fid, y_set)
+                res = run_model(model, span, 0.5 * span, h_max=h_max)
+                per_s = res.meta["cpu_s"] / span
+                d, _, _ = run_budget(model.bearing, cond, rule=rung.run_length)
+                row[fid] = {"rung": rung.name, "cpu_s_per_sim_s": per_s, "span_s": span, "status": res.status,
+                            "evaluation_s": d, "cpu_s": per_s * d, "cpu_s_per_cage_rev": per_s * rev_s}
+        values[f"fidelity_speedup_{family}"] = row["reference"]["cpu_s"] / row["screen"]["cpu_s"]
+        details[family] = row
+    return values, {"fidelity": details}, []
+
 # ----------------------------------------------------------------------------- driver
 MEASUREMENTS = (
     ("rhs_window", rhs_window, ("rhs_us_window", "rhs_speedup_vs_numpy")),
@@ -763,6 +818,7 @@ MEASUREMENTS = (
     ("breakdown", breakdown, ()),
     ("env", env_steps, ("env_steps_per_s",)),
     ("surrogate", surrogate_predictions, ("surrogate_predictions_per_s",)),
+    ("fidelity", fidelity_speedup, ("fidelity_speedup_window", "fidelity_speedup_crown")),
 )
 
 RESULT_KEYS = tuple(k for _, _, keys in MEASUREMENTS for k in keys)
