@@ -138,15 +138,18 @@ RESULT_CACHE = ResultCache(4096)
 # --------------------------------------------------------------------------- the simulator
 class SimEvaluator:
     """The dynamic simulator as an evaluator: `cage_env.simulate.simulate(bearing, design,
-    condition, duration, settle, seed)`, results kept in `cache` (an LRU; None: no cache).
+    condition, duration, settle, seed, fidelity)`, results kept in `cache` (an LRU; None: no cache).
 
-    duration, settle in s (None: the run-length rule of the family record,
-    `cage_env.families.run_budget`, at each evaluation's condition); seed: the simulator's
-    seed; wall_limit_s bounds the wall time of one run (a run past it is a failed run)."""
+    duration, settle in s (None: the run-length rule of the fidelity, `cage_env.fidelity`, at each
+    evaluation's condition); seed: the simulator's seed; wall_limit_s bounds the wall time of one
+    run (a run past it is a failed run); fidelity: ``reference`` (default), ``screen`` or a rung."""
     name = "sim"
 
     def __init__(self, bearing, duration: float | None = None, settle: float | None = None, seed: int = 0,
-                 wall_limit_s: float = 3600.0, cache: ResultCache | None = None):
+                 wall_limit_s: float = 3600.0, cache: ResultCache | None = None, fidelity: str | None = None):
+        from .families import family_of
+        from .fidelity import resolve
+        self.fidelity, self.rung = resolve(fidelity, family_of(bearing))
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 32:
             raise InputError("seed", f"expected an integer in [0, 2^32), got {seed!r}")
         if duration is not None:
@@ -163,13 +166,13 @@ class SimEvaluator:
     def budget(self, condition):
         """The run length at `condition`: `cage_env.families.run_budget` (duration_s, settle_s, note)."""
         from .families import run_budget
-        return run_budget(self.bearing, condition, self.duration, self.settle)
+        return run_budget(self.bearing, condition, self.duration, self.settle, rule=self.rung.run_length)
 
     def _key(self, design, condition, duration, settle):
         from .simulate import PHYSICS_VERSION
         return (self.bearing.name, type(design).__name__, tuple(sorted(asdict(design).items())),
                 (condition.fa, condition.fr, condition.rpm, condition.load_angle_deg),
-                duration, settle, self.seed, self.wall_limit_s, PHYSICS_VERSION)
+                duration, settle, self.seed, self.wall_limit_s, PHYSICS_VERSION, self.rung.name)
 
     def evaluate(self, design, condition) -> Evaluation:
         duration, settle, note = self.budget(condition)
@@ -181,12 +184,12 @@ class SimEvaluator:
         meta = {"duration_s": duration, "settle_s": settle, **({"note": note} if note else {})}
         try:
             res = sim_module.simulate(self.bearing, design, condition, duration=duration, settle=settle,
-                                      seed=self.seed, wall_limit_s=self.wall_limit_s)
+                                      seed=self.seed, wall_limit_s=self.wall_limit_s, fidelity=self.fidelity)
         except SimulationError as exc:      # an infeasible design, no equilibrium: not a defect
             ev = Evaluation.from_error(exc, meta=meta)
             self.cache.put(key, ev)
             return ev
-        meta.update({k: res.meta.get(k) for k in ("wall_s", "steps", "rhs_evals", "physics_version")})
+        meta.update({k: res.meta.get(k) for k in ("wall_s", "steps", "rhs_evals", "physics_version", "fidelity")})
         metrics = finite_metrics(res.metrics)
         orbit = None
         s = res.series
@@ -205,11 +208,11 @@ class SimEvaluator:
         return ev
 
     def describe(self) -> dict:
-        from .families import family_of
         from .simulate import PHYSICS_VERSION
         return {"backend": "sim", "bearing": self.bearing.name, "duration_s": self.duration,
-                "settle_s": self.settle, "run_length": family_of(self.bearing).run_length.as_dict(),
-                "sim_seed": self.seed, "physics_version": PHYSICS_VERSION}
+                "settle_s": self.settle, "run_length": self.rung.run_length.as_dict(),
+                "sim_seed": self.seed, "physics_version": PHYSICS_VERSION, "fidelity": self.fidelity,
+                "rung": self.rung.as_dict()}
 
 
 # --------------------------------------------------------------------------- objects with predict
@@ -272,7 +275,7 @@ def evaluator_names() -> tuple:
 def make_evaluator(name: str, family: str, bearing=None, **kw):
     """The evaluator called `name` for a design family ("window", "crown") and a bearing (None:
     the family's reference bearing). ``sim``: `SimEvaluator(bearing, **kw)` (duration, settle,
-    seed, wall_limit_s, cache); another name: the factory of that name in the entry-point group
+    seed, wall_limit_s, cache, fidelity); another name: the factory of that name in the entry-point group
     `EVALUATOR_GROUP`, called as ``factory(family=family, bearing=bearing, **kw)``. An unknown
     name is bad input (InputError naming ``backend``)."""
     if bearing is None:

@@ -49,6 +49,10 @@ def register(sub) -> None:
     s.add_argument("--backend", choices=("sim", "surrogate", "assisted"), default="sim",
                    help="sim: the simulator; surrogate/assisted: a trained surrogate model (--model)")
     s.add_argument("--model", default=None, help="trained surrogate model (surrogate and assisted backends)")
+    s.add_argument("--fidelity", default="screen", metavar="NAME",
+                   help="the simulator's fidelity (sim and assisted backends): screen (default: the cheapest the "
+                        "fidelity study accepted), reference, or a rung of the fidelity ladder; --duration "
+                        "overrides its run length")
     from cage_env.cli import add_run_flags
     add_run_flags(s)
     s.add_argument("--sim-seed", type=int, default=0, help="the simulator's seed: draws the bearing's manufacturing scatter (ball "
@@ -66,6 +70,9 @@ def register(sub) -> None:
     s.add_argument("--workers", type=int, default=None, help="worker processes sharing the storage (default 1)")
     s.add_argument("--seed", type=int, default=None, help="sampler seed (default: from the operating system)")
     s.add_argument("--population", type=int, default=20, help="NSGA-II population size")
+    s.add_argument("--check", type=int, default=None, metavar="K",
+                   help="after the search, simulate again at the reference fidelity the K front designs with the "
+                        "largest hypervolume contribution and print both values (default 6 with --main, else 0)")
     s.add_argument("--wall-limit", type=float, default=3600.0, help="wall-clock limit of one run (s); past it the trial fails")
     from .heartbeat import GRACE_S, HEARTBEAT_S
     s.add_argument("--heartbeat", type=int, default=HEARTBEAT_S,
@@ -144,7 +151,8 @@ def config_from_args(args):
                        objectives=args.objectives, layout_space=(args.layout_space or "periodic") if family == "window" else None,
                        sampler=args.sampler or "tpe", seed=args.seed, backend=args.backend, model=args.model,
                        duration=args.duration, settle=args.settle, sim_seed=args.sim_seed, population=args.population,
-                       wall_limit_s=args.wall_limit, heartbeat_s=args.heartbeat, grace_s=args.grace)
+                       wall_limit_s=args.wall_limit, heartbeat_s=args.heartbeat, grace_s=args.grace,
+                       fidelity=args.fidelity)
     cfg.validate()
     from cage_env.cli import say_note
     say_note(getattr(cfg, "run_length_note", ""))
@@ -159,6 +167,7 @@ def config_from_args(args):
 
 def cmd_search(args) -> None:
     from cage_env.cli import emit_json
+    from cage_env.errors import InputError
     from . import report
     from .study import ASSISTED, GP_SLOW_TRIALS, make_search_evaluator, open_study, run_search
     cfg = config_from_args(args)
@@ -190,10 +199,21 @@ def cmd_search(args) -> None:
         notes = res["notes"]
         summary["files"] = res["files"]
     summary["notes"] = notes
+    k = args.check if args.check is not None else (6 if args.main else 0)
+    if not 0 <= k <= 50:
+        raise InputError("check", f"expected 0 to 50 designs, got {k}")
+    if k and cfg.backend == "sim" and not interrupted:
+        from .recheck import recheck
+        if not args.json:
+            sys.stderr.write(f"checking {k} front designs at the reference fidelity ...\n")
+        summary["reference_check"] = recheck(cfg, search, summary, k=k, workers=args.workers)
     if args.json:
         emit_json(summary)
     else:
         print(report.table(summary))
+        if "reference_check" in summary:
+            from .recheck import table as check_table
+            print(check_table(summary["reference_check"], search.normaliser.keys))
         if args.out:
             print("wrote: " + ", ".join(summary["files"]))
         for n in notes:

@@ -59,7 +59,8 @@ class SearchConfig:
     record at this condition, `cage_env.families.run_budget`; `validate` puts the seconds in);
     seed: the sampler's seed (None: from the operating system); sim_seed: the simulator's seed
     (it draws the bearing's manufacturing scatter: ball diameters, cage imbalance direction,
-    raceway waviness phases and pocket pitch errors, `cage_env.model.build_model`)."""
+    raceway waviness phases and pocket pitch errors, `cage_env.model.build_model`); fidelity: the
+    simulator's fidelity (`cage_env.fidelity`: its tolerance, model and run-length rule)."""
     family: str = "window"
     bearing: str = "7005C"
     fa: float = 50.0
@@ -80,6 +81,7 @@ class SearchConfig:
     wall_limit_s: float = 3600.0
     heartbeat_s: int = HEARTBEAT_S
     grace_s: int = GRACE_S
+    fidelity: str = "screen"
 
     def validate(self) -> "SearchConfig":
         """Check every field (InputError naming it) and resolve the run length into seconds (its
@@ -98,7 +100,10 @@ class SearchConfig:
         self.objectives = parse_objectives(self.objectives)
         condition = Condition(fa=self.fa, fr=self.fr, rpm=self.rpm)
         bearing = load_bearing(self.bearing)
-        self.duration, self.settle, note = run_budget(bearing, condition, self.duration, self.settle)
+        from cage_env.fidelity import resolve
+        _, rung = resolve(self.fidelity, self.family)
+        self.duration, self.settle, note = run_budget(bearing, condition, self.duration, self.settle,
+                                                      rule=rung.run_length)
         if note:
             self.run_length_note = note
         if isinstance(self.sim_seed, bool) or not isinstance(self.sim_seed, int) or not 0 <= self.sim_seed < 2 ** 32:
@@ -141,7 +146,7 @@ def make_search_evaluator(cfg: "SearchConfig", bearing):
                                     "run it with studies.search.assisted.run_assisted")
     if cfg.backend == "sim":
         return make_evaluator("sim", cfg.family, bearing, duration=cfg.duration, settle=cfg.settle,
-                              seed=cfg.sim_seed, wall_limit_s=cfg.wall_limit_s)
+                              seed=cfg.sim_seed, wall_limit_s=cfg.wall_limit_s, fidelity=cfg.fidelity)
     return make_evaluator(cfg.backend, cfg.family, bearing, model_path=cfg.model)
 
 
