@@ -71,6 +71,12 @@ LADDER: dict[str, Rung] = {r.name: r for r in (
          note="quasi-static balls, rtol 1e-4, 5 + 1 x 10"),
     Rung("qs_rtol1e-4_s5w5", rtol=1e-4, run_length=_length(5, 5), physics=_QS, h_max_s=1e-4,
          note="quasi-static balls, rtol 1e-4, 5 + 1 x 5"),
+    Rung("qs_s10w10", run_length=_length(10, 10), physics=_QS, h_max_s=1e-4,
+         note="quasi-static balls, 10 + 1 x 10"),
+    Rung("qs_rtol1e-4_s10w10", rtol=1e-4, run_length=_length(10, 10), physics=_QS, h_max_s=1e-4,
+         note="quasi-static balls, rtol 1e-4, 10 + 1 x 10"),
+    Rung("qs_rtol1e-4_s10w5", rtol=1e-4, run_length=_length(10, 5), physics=_QS, h_max_s=1e-4,
+         note="quasi-static balls, rtol 1e-4, 10 + 1 x 5"),
 )}
 
 #: The `screen` rung of each family: the cheapest rung the fidelity study accepted on its

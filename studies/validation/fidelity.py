@@ -45,7 +45,8 @@ OFF_REFERENCE = {"window": ({"fa": 30.0, "fr": 60.0, "rpm": 6000.0}, {"fa": 100.
                  "crown": ({"fa": 0.0, "fr": 500.0, "rpm": 5000.0}, {"fa": 0.0, "fr": 3000.0, "rpm": 25000.0})}
 SEEDS = (0, 1)
 #: the rungs the choose and confirm stages run by default, beside the reference
-DEFAULT_RUNGS = {"window": ("rtol1e-4", "s5w10", "rtol1e-4_s5w5"), "crown": ("rtol1e-4", "s5w10", "rtol1e-4_s5w5")}
+DEFAULT_RUNGS = {"window": ("qs_rtol1e-4_s10w10", "qs_rtol1e-4_s10w5", "s10w5"),
+                 "crown": ("qs_rtol1e-4", "qs_rtol1e-4_s10w10", "qs_rtol1e-4_s5w10")}
 #: the acceptance bounds of a screen rung on the confirm set
 RHO_MIN, RHO_CI_LOW, HV_MIN = 0.95, 0.85, 0.95
 
