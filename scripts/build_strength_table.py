@@ -5,8 +5,10 @@
 Writes ``cage_env/catalogue/crown_strength_table.npz``, which
 `cage_env.strength.crown.crown_strength_interpolated` interpolates (multilinear) so that
 simulations do not wait for a finite-element solve. Each grid node is one FE analysis of a
-pocket segment (`crown_strength`, ~15-20 s at the default mesh on one core), cached
-on disk, so an interrupted run resumes where it stopped.
+pocket segment (`crown_strength`, `cage_env.strength.crown.FE_SECONDS` at the default mesh on one
+core; the 81 nodes took about 2 CPU h), cached on disk, so an interrupted run resumes where it
+stopped. The metadata records the bearing's `geometry_hash` (the table serves only that geometry)
+and the hash of the arrays, checked on every load.
 
     .venv/bin/python scripts/build_strength_table.py              # 3 values per axis = 81 solves
     .venv/bin/python scripts/build_strength_table.py --n 2        # the 16 corners
@@ -89,6 +91,8 @@ def main(argv=None) -> int:
         "command": cmd,
         "date": datetime.date.today().isoformat(),
         "bearing": a.bearing,
+        "geometry_hash": S.geometry_hash(b),
+        "arrays_sha256": S.table_arrays_hash({"axes": np.array(axes), **{f"axis_{k}": grid[k] for k in axes}, **arrays}),
         "pocket_clearance_mm": round(b.cage.pocket_clearance * 1e3, 6),
         "edge_mm": a.edge,
         "patch_force_N": S.PATCH_FORCE,

@@ -161,16 +161,12 @@ def window_layout_table(layouts, pocket_clearance_mm, guide_clearance_mm, bearin
 # --------------------------------------------------------------------------- crown
 def crown_feasibility(frame, bearing=None):
     """(feasible bool array, reasons) by `cage_env.geometry.crown.crown_dimensions` (the fast
-    checks of `check_crown_design`, no solid). Without that module every design inside the
-    ranges counts as feasible."""
-    N = len(frame)
-    try:
-        from cage_env.geometry.crown import crown_dimensions, load_crown_base
-    except ImportError:
-        return np.ones(N, dtype=bool), [""] * N
+    checks of `check_crown_design`, no solid)."""
+    from cage_env.geometry.crown import crown_base, crown_dimensions
     from cage_env.inputs import CrownDesign
+    N = len(frame)
     b = _bearing(CROWN.bearing) if bearing is None else bearing
-    base = load_crown_base(b.name)
+    base = crown_base(b)
     ok, reasons = np.ones(N, dtype=bool), [""] * N
     for i, row in enumerate(frame[["R", "H", "L", "Rz", "pocket_clearance"]].itertuples(index=False)):
         try:

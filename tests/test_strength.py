@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cage_env.catalogue import load_bearing
+from cage_env.errors import InputError
 from cage_env.geometry import crown
 from cage_env.inputs import CrownDesign
 from cage_env.strength import crown as S
@@ -170,10 +171,11 @@ def test_interpolation_is_multilinear_on_any_grid(tmp_path):
     R, H, L, Rz = np.meshgrid(*(grid[a] for a in axes), indexing="ij")
     lin = 1.0 + 2.0 * R + 3.0 * H + 5.0 * Rz
     arrays = {k: lin * (i + 1) for i, k in enumerate(S.COEFFS)}
-    meta = {"edge_mm": 0.6, "pocket_clearance_mm": 0.224}
+    entries = {"axes": np.array(axes), **{f"axis_{a}": grid[a] for a in axes}, **arrays}
+    meta = {"edge_mm": 0.6, "pocket_clearance_mm": 0.224, "geometry_hash": S.geometry_hash(load_bearing("6207")),
+            "arrays_sha256": S.table_arrays_hash(entries)}
     path = tmp_path / "t.npz"
-    np.savez(path, axes=np.array(axes), meta=np.array(json.dumps(meta)),
-             **{f"axis_{a}": grid[a] for a in axes}, **arrays)
+    np.savez(path, meta=np.array(json.dumps(meta)), **entries)
     assert shape == (2, 2, 1, 3)
     d = CrownDesign(R=5.3, H=2.1, L=2.7, Rz=8.6)
     r = S.crown_strength_interpolated(d, path=path)
@@ -196,30 +198,131 @@ def test_shipped_table_covers_the_box_and_is_positive():
     assert 1e4 < r.claw_stiffness < 1e8 and 1e5 < r.stress_per_N < 1e8
 
 
-def test_cache_in_memory_and_on_disk(b6207, tmp_path, monkeypatch):
-    calls = []
-
+def _fake_solve(calls):
     def fake(bearing, design, edge=S.DEFAULT_EDGE, **kw):
-        calls.append((design.R, edge))
+        calls.append((bearing.name, design.R, edge))
         return S.CrownStrength(claw_stiffness=1e6, stress_per_N=2e6, stress_per_omega2=20.0,
                                deformation_per_N=2e-5, deformation_per_omega2=6e-11,
                                global_stress_per_N_at=(1.0, 2.0, 3.0), edge_mm=edge)
-    monkeypatch.setenv("CAGE_ENV_CACHE", str(tmp_path))
-    monkeypatch.setattr(S, "solve_crown_segment", fake)
-    S._crown_strength_cached.cache_clear()
+    return fake
+
+
+@pytest.fixture
+def fe_stub(tmp_path, monkeypatch):
+    """The FE solve replaced by a cheap stub that records its calls; a fresh cache."""
+    calls = []
+    monkeypatch.setenv("CAGE_ENV_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(S, "solve_crown_segment", _fake_solve(calls))
+    S._MEMORY.clear()
+    yield calls
+    S._MEMORY.clear()
+
+
+def test_cache_in_memory_and_on_disk(b6207, fe_stub, tmp_path, capsys):
+    calls = fe_stub
     d = CrownDesign(R=5.41, H=2.0, L=2.5, Rz=8.0)
     first = S.crown_strength(b6207, d)
     assert first.source == "fe" and len(calls) == 1
-    files = list((tmp_path / "strength").glob("*.json"))
+    assert "one FE solve" in capsys.readouterr().err                           # announced, with its cost
+    files = list((tmp_path / "cache" / "strength").glob("*.json"))
     assert len(files) == 1
     assert S.crown_strength(b6207, d) is first and len(calls) == 1          # memory
-    S._crown_strength_cached.cache_clear()
+    S._MEMORY.clear()
     again = S.crown_strength(b6207, CrownDesign(R=5.41000001, H=2.0, L=2.5, Rz=8.0))   # disk
     assert again.source == "cache" and len(calls) == 1
+    assert "FE solve" not in capsys.readouterr().err
     assert json.dumps(dataclasses.replace(again, source="fe").to_json()) == json.dumps(first.to_json())
     S.crown_strength(b6207, d, edge=0.8)                                      # another mesh: new key
     assert len(calls) == 2
-    S._crown_strength_cached.cache_clear()
+
+
+# --------------------------------------------------------------------------- strength per bearing
+
+SHIPPED_6207 = crown.CALIBRATION_FILE.parent / "bearings" / "6207.toml"
+BASE_6207 = """
+[cage.crown_base]
+pocket_center_height_mm = 8.17
+profile_sphere_center_height_mm = 3.0
+pocket_wall_sphere_radius_mm = 10.896318
+pocket_wall_sphere_offset_mm = 4.901261
+claw_sphere_offset_mm = { value = 1.734172, source = "as the 6207's" }
+claw_radial_inset_mm = 0.455353
+"""
+
+
+def _variant(tmp_path, stem, name, bore_mm=None, base=""):
+    """A copy of the shipped 6207 file under another name, optionally with another cage bore and
+    a [cage.crown_base] section."""
+    text = SHIPPED_6207.read_text().replace('name = "6207"', f'name = "{name}"')
+    if bore_mm is not None:
+        old = 'bore_mm = { value = 48.0,'
+        assert old in text
+        text = text.replace(old, f'bore_mm = {{ value = {bore_mm},')
+    path = tmp_path / f"{stem}.toml"
+    path.write_text(text + base)
+    return load_bearing(path)
+
+
+def test_a_renamed_copy_of_the_6207_uses_the_shipped_table_not_the_fe(tmp_path, fe_stub, b6207):
+    copy = _variant(tmp_path, "copy", "my_crown")
+    assert crown.crown_base(copy) == crown.load_crown_base("6207")
+    assert S.geometry_hash(copy) == S.geometry_hash(b6207) == S.strength_table_meta()["geometry_hash"]
+    for b in (copy, b6207):
+        r = S.crown_strength_interpolated(CrownDesign(R=5.8, H=2.3, L=2.2, Rz=7.5), bearing=b)
+        assert r.source == "table" and r.provenance() == {
+            "source": "shipped table", "cached": False, "bearing": b.name, "geometry_hash": S.geometry_hash(b6207)}
+    assert fe_stub == []                                                          # the stub was never called
+    # declaring the 6207's own base changes nothing
+    same = _variant(tmp_path, "same", "declared", base=BASE_6207)
+    assert S.geometry_hash(same) == S.geometry_hash(b6207)
+    assert S.crown_strength_interpolated(bearing=same).source == "table" and fe_stub == []
+
+
+def test_another_crown_geometry_needs_its_base_and_gets_fe_strength(tmp_path, fe_stub, b6207):
+    bare = _variant(tmp_path, "bare", "6207", bore_mm=47.5)                # named 6207, one dimension changed
+    with pytest.raises(InputError) as exc:
+        crown.crown_dimensions(bare)
+    assert exc.value.field == "bearing.cage.crown_base"
+    assert all(k in str(exc.value) for k in ("pocket_center_height_mm", "claw_radial_inset_mm"))
+    own = _variant(tmp_path, "own", "6207", bore_mm=47.5, base=BASE_6207)
+    assert crown.crown_base(own).sources["claw_sphere_offset_mm"] == "as the 6207's"
+    assert S.geometry_hash(own) != S.geometry_hash(b6207)
+    d = CrownDesign(R=5.8, H=2.3, L=2.2, Rz=7.5)
+    r = S.crown_strength_interpolated(d, bearing=own)
+    assert r.source == "fe" and fe_stub == [("6207", 5.8, S.DEFAULT_EDGE)]
+    assert r.provenance() == {"source": "FE", "cached": False, "bearing": "6207",
+                              "geometry_hash": S.geometry_hash(own)}
+    assert S.crown_strength_interpolated(d, bearing=own) is r and len(fe_stub) == 1   # cached per design
+    S.crown_strength_interpolated(CrownDesign(R=5.5, H=2.3, L=2.2, Rz=7.5), bearing=own)
+    assert len(fe_stub) == 2                                                     # a new design: a new solve
+
+
+def test_a_window_cage_refuses_a_crown_base(tmp_path):
+    text = (crown.CALIBRATION_FILE.parent / "bearings" / "7005C.toml").read_text()
+    path = tmp_path / "w.toml"
+    path.write_text(text + BASE_6207)
+    with pytest.raises(InputError, match="only a crown cage"):
+        load_bearing(path)
+
+
+def test_the_shipped_table_is_checked_by_the_hash_of_its_arrays(tmp_path):
+    meta = S.strength_table_meta()
+    assert "cage_env/strength/crown.py" in meta["readme"] and "geometry/strength.py" not in meta["readme"]
+    assert meta["bearing"] == "6207" and len(meta["arrays_sha256"]) == 64
+    with np.load(S.TABLE_FILE) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["stress_per_N"] = arrays["stress_per_N"] * (1.0 + 1e-9)
+    path = tmp_path / "edited.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(InputError, match="hash"):
+        S.strength_table_meta(path)
+
+
+def test_simulate_refuses_a_crown_bearing_without_its_base(tmp_path, cage_env_cli):
+    _variant(tmp_path, "bare", "my_crown", bore_mm=47.5)
+    p = cage_env_cli("simulate", "--bearing", str(tmp_path / "bare.toml"), "--fr", "500", "--rpm", "10000",
+                     "--duration", "0.05", "--json")
+    assert p.returncode == 2 and "[cage.crown_base]" in p.stderr, p.stderr[-1500:]
 
 
 # --------------------------------------------------------------------------- window-cage bar

@@ -81,6 +81,7 @@ class CageSpec:
     min_bar_width: float = 0.0
     land_friction: float = 0.0
     crown: dict = field(default_factory=dict)   # default crown parameters R, H, L, Rz (m)
+    crown_base: dict = field(default_factory=dict)   # [cage.crown_base]: CROWN_BASE_KEYS -> mm, if declared
 
 
 @dataclass(frozen=True)
@@ -178,6 +179,10 @@ class _Reader:
         return val
 
 
+#: The base geometry of a crown cage (mm) that its design parameters do not fix: the keys of a
+#: bearing's ``[cage.crown_base]`` and of ``crown_calibration.toml`` (read by ``geometry/crown.py``).
+CROWN_BASE_KEYS = ("pocket_center_height_mm", "profile_sphere_center_height_mm", "pocket_wall_sphere_radius_mm",
+                   "pocket_wall_sphere_offset_mm", "claw_sphere_offset_mm", "claw_radial_inset_mm")
 _MATERIAL_KEYS = ("name", "youngs_modulus_GPa", "poisson_ratio", "density_kg_m3", "wear_rate_mm3_per_Nm",
                   "allowable_stress_MPa")
 #: Every valid key of every table of a bearing file (a table's own sub-tables included). A key
@@ -193,8 +198,9 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "materials.rings_and_balls": _MATERIAL_KEYS,
     "cage": ("type", "guidance", "outer_diameter_mm", "bore_mm", "width_mm", "pocket_clearance_mm",
              "restitution_ball_cage", "min_bar_width_mm", "land_friction", "crown_R_mm", "crown_H_mm",
-             "crown_L_mm", "crown_Rz_mm", "material"),
+             "crown_L_mm", "crown_Rz_mm", "material", "crown_base"),
     "cage.material": _MATERIAL_KEYS,
+    "cage.crown_base": CROWN_BASE_KEYS,
     "lubricant": ("name", "viscosity_Pa_s", "pressure_viscosity_1_Pa", "density_kg_m3", "traction_mu_max",
                   "traction_slip_at_max", "traction_mu_inf", "limiting_shear_ratio", "restitution_ball_race"),
     "tribology": ("traction_law", "rolling_resistance", "roughness_ball_rms_um", "roughness_cage_rms_um",
@@ -312,6 +318,11 @@ def _parse(data: dict, origin: str) -> Bearing:
     if ctype == "crown":
         for k in ("R", "H", "L", "Rz"):
             crown[k] = r.num("cage", f"crown_{k}_mm", 0.1, 50.0, mm, "mm")
+    crown_base = {}
+    if "crown_base" in r.table("cage"):
+        if ctype != "crown":
+            raise InputError("bearing.cage.crown_base", f"only a crown cage has a crown base; this cage is {ctype}")
+        crown_base = {k: r.num("cage.crown_base", k, 0.0, 500.0, unit="mm") for k in CROWN_BASE_KEYS}
     # a land-guided cage needs a diametral guide clearance (land diameter - cage OD) > 0, and the
     # land is the outer ring's shoulder, inside its raceway
     land_d = r.num("rings", "outer_land_diameter_mm", c_od / mm, (Dm + Dw) / mm, mm, "mm",
@@ -324,7 +335,7 @@ def _parse(data: dict, origin: str) -> Bearing:
         restitution=r.num("cage", "restitution_ball_cage", 0.05, 1.0),
         min_bar_width=r.num("cage", "min_bar_width_mm", 0.0, 20.0, mm, "mm", required=False, default=0.0),
         land_friction=r.num("cage", "land_friction", 0.0, 1.0, required=False, default=0.0),
-        crown=crown,
+        crown=crown, crown_base=crown_base,
     )
     lub = Lubricant(
         name=r.text("lubricant", "name", default="oil"),

@@ -143,14 +143,11 @@ class CrownBase:
     sources: dict = field(default_factory=dict, compare=False, repr=False)
 
 
-_BASE_KEYS = {
-    "pocket_center_height": "pocket_center_height_mm",
-    "profile_center_height": "profile_sphere_center_height_mm",
-    "wall_sphere_radius": "pocket_wall_sphere_radius_mm",
-    "wall_sphere_offset": "pocket_wall_sphere_offset_mm",
-    "claw_sphere_offset": "claw_sphere_offset_mm",
-    "claw_inset": "claw_radial_inset_mm",
-}
+def _base_keys() -> dict:
+    """CrownBase attribute -> TOML key, in the order of `catalogue.bearing.CROWN_BASE_KEYS`."""
+    from ..catalogue.bearing import CROWN_BASE_KEYS
+    return dict(zip(("pocket_center_height", "profile_center_height", "wall_sphere_radius", "wall_sphere_offset",
+                     "claw_sphere_offset", "claw_inset"), CROWN_BASE_KEYS))
 
 
 def _read_calibration(path: Path) -> dict:
@@ -171,7 +168,7 @@ def load_crown_base(bearing_name: str, path: Path | str = CALIBRATION_FILE) -> C
         raise InputError("bearing", f"no crown-cage calibration for {bearing_name!r} in {Path(path).name} "
                                     f"(calibrated: {known}); run scripts/calibrate_crown.py for it")
     vals, sources = {}, {}
-    for attr, key in _BASE_KEYS.items():
+    for attr, key in _base_keys().items():
         raw = table.get(key)
         if isinstance(raw, dict):
             sources[key] = str(raw.get("source", ""))
@@ -180,6 +177,42 @@ def load_crown_base(bearing_name: str, path: Path | str = CALIBRATION_FILE) -> C
             raise InputError(f"crown_calibration.{bearing_name}.{key}", f"expected a number in {Path(path).name}")
         vals[attr] = float(raw)
     return CrownBase(bearing=str(bearing_name), sources=sources, **vals)
+
+
+def _cage_dimensions(bearing) -> tuple:
+    """What a crown base is calibrated for: the ball set and the cage's bore and outer diameter (mm)."""
+    return tuple(round(float(v), 6) for v in (bearing.Z, bearing.Dw / MM, bearing.Dm / MM, bearing.cage.bore / MM,
+                                             bearing.cage.outer_diameter / MM))
+
+
+@functools.lru_cache(maxsize=4)
+def _calibrated_dimensions(path: str) -> dict:
+    """Shipped bearing name -> `_cage_dimensions`, for each bearing the calibration file holds."""
+    from ..catalogue import load_bearing, reference_bearings
+    data = _read_calibration(Path(path))
+    return {n: _cage_dimensions(load_bearing(n)) for n, v in data.items()
+            if isinstance(v, dict) and n in reference_bearings()}
+
+
+def crown_base(bearing, path: Path | str = CALIBRATION_FILE) -> CrownBase:
+    """The crown base dimensions of a bearing: its own ``[cage.crown_base]`` section where it has
+    one; else the calibrated base of the shipped bearing whose ball set and cage dimensions it
+    has (a renamed copy of the 6207 file gets the 6207's). Any other crown bearing is refused
+    (`InputError`, exit code 2): its base geometry cannot be guessed."""
+    from ..catalogue.bearing import CROWN_BASE_KEYS
+    declared = bearing.cage.crown_base
+    if declared:
+        sources = {k: bearing.sources.get(f"cage.crown_base.{k}", "") for k in CROWN_BASE_KEYS}
+        return CrownBase(bearing=bearing.name, sources=sources,
+                         **{attr: float(declared[key]) for attr, key in _base_keys().items()})
+    own = _cage_dimensions(bearing)
+    for name, dims in _calibrated_dimensions(str(path)).items():
+        if dims == own:
+            return load_crown_base(name, path)
+    raise InputError("bearing.cage.crown_base",
+                     f"bearing {bearing.name!r} has a crown cage whose base geometry is unknown (its balls or cage "
+                     f"dimensions differ from every calibrated bearing); declare it in a [cage.crown_base] section "
+                     f"with {', '.join(CROWN_BASE_KEYS)} (the 6207's are in {Path(path).name})")
 
 
 def calibration_record(bearing_name: str = "6207", path: Path | str = CALIBRATION_FILE) -> dict:
@@ -266,7 +299,7 @@ def crown_dimensions(bearing, design=None, base: CrownBase | None = None) -> Cro
         raise InputError("bearing", f"bearing {bearing.name} has a {bearing.cage.type} cage, not a crown cage")
     design = _design_from(bearing, design)
     if base is None:
-        base = load_crown_base(bearing.name)
+        base = crown_base(bearing)
     cp = bearing.cage.pocket_clearance / MM if design.pocket_clearance is None else float(design.pocket_clearance)
     Dw = bearing.Dw / MM
     dims = CrownDims(
@@ -560,5 +593,5 @@ def crown_geometry(bearing, design=None, segments: int = DEFAULT_SEGMENTS,
 
 
 __all__ = ["CrownBase", "CrownDims", "CrownGeometry", "crown_geometry", "crown_dimensions",
-           "check_crown_design", "load_crown_base", "calibration_record", "build_solid",
+           "check_crown_design", "load_crown_base", "crown_base", "calibration_record", "build_solid",
            "mass_properties", "solid_properties", "CALIBRATION_FILE"]

@@ -85,6 +85,7 @@ import hashlib
 import json
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -137,6 +138,15 @@ class CrownStrength:
     seconds: float = float("nan")
     source: str = "fe"                               # "fe", "cache" or "table"
     design: dict = field(default_factory=dict)
+    bearing: str = ""                                # the bearing's name, as its file gives it
+    geometry_hash: str = ""                          # `geometry_hash` of that bearing
+
+    def provenance(self) -> dict:
+        """Where the coefficients come from, for a result's ``meta.strength``: the source (the
+        shipped table, or an FE solve of this design, fresh or from the cache), the bearing and
+        its `geometry_hash`."""
+        return {"source": "shipped table" if self.source == "table" else "FE",
+                "cached": self.source == "cache", "bearing": self.bearing, "geometry_hash": self.geometry_hash}
 
     def stress(self, force: float, omega: float) -> float:
         """Upper bound of the pocket-bottom von Mises stress (Pa) at pocket force `force` (N)
@@ -254,6 +264,8 @@ def _design_dict(g) -> dict:
 
 # =========================================================================== caches
 
+FE_SECONDS = "50-273 s"     # one FE solve of a pocket segment: the range over the 81 nodes of the shipped table
+
 
 def cache_dir() -> Path:
     """CAGE_ENV_CACHE/strength, else ~/.cache/cage-env/strength."""
@@ -262,60 +274,85 @@ def cache_dir() -> Path:
     return base / "strength"
 
 
-def _cache_key(bearing_name: str, g, edge: float) -> str:
-    d = _design_dict(g)
-    base = _crown.load_crown_base(bearing_name)
-    txt = json.dumps({"v": MODEL_VERSION, "bearing": bearing_name, "edge": round(edge, 4),
-                      "design": {k: round(v, 4) for k, v in d.items()},
-                      "base": [round(base.pocket_center_height, 6), round(base.profile_center_height, 6),
-                               round(base.wall_sphere_radius, 6), round(base.wall_sphere_offset, 6),
-                               round(base.claw_sphere_offset, 6), round(base.claw_inset, 6)]},
-                     sort_keys=True)
+def geometry_hash(bearing) -> str:
+    """A hash of everything of a crown bearing the FE solve reads apart from the design: the ball
+    set, the cage's bore, outer diameter and pocket clearance, its base geometry
+    (`geometry.crown.crown_base`) and the elastic constants of the cage and the balls. Two
+    bearing files with the same hash have the same strength, whatever their names."""
+    base = _crown.crown_base(bearing)
+    mat, steel = bearing.cage.material, bearing.steel
+    vals = [bearing.Z, bearing.Dw, bearing.Dm, bearing.cage.bore, bearing.cage.outer_diameter,
+            bearing.cage.pocket_clearance, base.pocket_center_height, base.profile_center_height,
+            base.wall_sphere_radius, base.wall_sphere_offset, base.claw_sphere_offset, base.claw_inset,
+            mat.E, mat.nu, mat.rho, steel.E, steel.nu]
+    txt = json.dumps([float(f"{float(v):.9g}") for v in vals])
+    return hashlib.sha256(txt.encode()).hexdigest()[:16]
+
+
+def _cache_key(geometry: str, g, edge: float) -> str:
+    txt = json.dumps({"v": MODEL_VERSION, "geometry": geometry, "edge": round(edge, 4),
+                      "design": {k: round(v, 4) for k, v in _design_dict(g).items()}}, sort_keys=True)
     return hashlib.sha1(txt.encode()).hexdigest()[:20]
 
 
-@functools.lru_cache(maxsize=128)
-def _crown_strength_cached(bearing_name: str, R: float, H: float, L: float, Rz: float, cp: float,
-                           edge: float) -> CrownStrength:
-    from ..catalogue import load_bearing
-    from ..inputs import CrownDesign
-    bearing = load_bearing(bearing_name)
-    design = CrownDesign(R=R, H=H, L=L, Rz=Rz, pocket_clearance=cp)
-    g = _crown.crown_dimensions(bearing, design)
-    key = _cache_key(bearing_name, g, edge)
-    path = cache_dir() / f"{key}.json"
-    try:
-        return CrownStrength.from_json(json.loads(path.read_text()), source="cache")
-    except (OSError, ValueError, TypeError, KeyError):
-        pass
-    res = solve_crown_segment(bearing, design, edge=edge)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(res.to_json(), indent=1))
-        tmp.replace(path)
-    except OSError:
-        pass
-    return res
+_MEMORY: dict[str, CrownStrength] = {}
 
 
 def crown_strength(bearing, design=None, edge: float = DEFAULT_EDGE) -> CrownStrength:
     """Direct FE coefficients of a crown design, cached in memory and on disk (`cache_dir`),
-    keyed by the bearing, the design rounded to 1e-4 mm, the calibrated base and the mesh size."""
+    keyed by the bearing's `geometry_hash`, the design rounded to 1e-4 mm and the mesh size.
+    A design met for the first time costs one FE solve (about 50-273 s), announced on stderr."""
     g = _crown.crown_dimensions(bearing, design)
-    cp = g.rpk - g.Dw / 2.0
-    return _crown_strength_cached(bearing.name, round(g.R, 4), round(g.H, 4), round(g.L, 4),
-                                  round(g.Rz, 4), round(cp, 4), round(float(edge), 4))
+    geometry = geometry_hash(bearing)
+    key = _cache_key(geometry, g, float(edge))
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f"{key}.json"
+    try:
+        res = CrownStrength.from_json(json.loads(path.read_text()), source="cache")
+    except (OSError, ValueError, TypeError, KeyError):
+        d = _design_dict(g)
+        sys.stderr.write(f"cage-env: crown strength of bearing {bearing.name} (geometry {geometry}) at "
+                         f"R={d['R']:g}, H={d['H']:g}, L={d['L']:g}, Rz={d['Rz']:g} mm: one FE solve of a pocket "
+                         f"segment on first use ({FE_SECONDS}), then cached in {path.parent}\n")
+        sys.stderr.flush()
+        res = dataclasses.replace(solve_crown_segment(bearing, design, edge=edge), bearing=bearing.name,
+                                  geometry_hash=geometry)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            tmp.write_text(json.dumps(res.to_json(), indent=1))
+            tmp.replace(path)
+        except OSError:
+            pass
+    res = dataclasses.replace(res, bearing=bearing.name, geometry_hash=geometry)
+    _MEMORY[key] = res
+    return res
+
+
+def table_arrays_hash(arrays) -> str:
+    """SHA-256 over a table's arrays (every entry but ``meta``, by name: name, dtype, shape, bytes)."""
+    h = hashlib.sha256()
+    for k in sorted(k for k in arrays if k != "meta"):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 @functools.lru_cache(maxsize=4)
 def _table(path: str):
     from scipy.interpolate import RegularGridInterpolator
     with np.load(path, allow_pickle=False) as z:
-        axes = [str(a) for a in z["axes"]]
-        grid = [np.asarray(z[f"axis_{a}"], float) for a in axes]
-        meta = json.loads(str(z["meta"]))
-        vals = {k: np.asarray(z[k], float) for k in COEFFS}
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta"]))
+    recorded, actual = meta.get("arrays_sha256"), table_arrays_hash(arrays)
+    if recorded != actual:
+        raise InputError("strength_table", f"{Path(path).name}: its arrays hash to {actual[:16]}, its metadata "
+                                           f"records {str(recorded)[:16]}; the table is damaged or was edited")
+    axes = [str(a) for a in arrays["axes"]]
+    grid = [np.asarray(arrays[f"axis_{a}"], float) for a in axes]
+    vals = {k: np.asarray(arrays[k], float) for k in COEFFS}
     interp = {}
     for k, v in vals.items():
         g_eff = [gr for gr in grid if len(gr) > 1]
@@ -325,33 +362,41 @@ def _table(path: str):
 
 
 def strength_table_meta(path: Path | str = TABLE_FILE) -> dict:
-    """Metadata of the precomputed table (command, date, mesh size, grid, bearing, clearance)."""
+    """Metadata of the precomputed table (command, date, mesh size, grid, bearing, clearance,
+    the `geometry_hash` of the bearing it was computed for, the hash of its arrays)."""
     return dict(_table(str(path))[3])
 
 
 def crown_strength_interpolated(design=None, bearing=None, path: Path | str = TABLE_FILE) -> CrownStrength:
-    """Coefficients by multilinear interpolation of the precomputed table (no FE solve).
+    """Coefficients by multilinear interpolation of the precomputed table (no FE solve), for the
+    bearing the table was computed for; any other bearing (another `geometry_hash`: other
+    dimensions, base geometry or materials, whatever its name) gets `crown_strength`, one FE solve
+    per design on first use. bearing None: the shipped 6207.
 
     The table spans the design box of R, H, L, Rz at the catalogue pocket clearance (its
     metadata says which); axes with one value are ignored, so any grid size works. A design
     outside the grid is clipped to it (the ranges are validated before); a design whose
     pocket clearance differs from the table's is given the table's value (the claw model does
     not vary Cp: use `crown_strength` for such a design)."""
+    from ..catalogue import load_bearing
+    b = bearing if bearing is not None else load_bearing("6207")
+    axes, grid, interp, meta = _table(str(path))
+    geometry = geometry_hash(b)
+    if meta.get("geometry_hash") != geometry:
+        return crown_strength(b, design)
     if design is None:
-        from ..catalogue import load_bearing
         from ..inputs import CrownDesign
-        b = bearing if bearing is not None else load_bearing("6207")
         c = b.cage.crown
         design = CrownDesign(R=c["R"] / MM, H=c["H"] / MM, L=c["L"] / MM, Rz=c["Rz"] / MM)
-    axes, grid, interp, meta = _table(str(path))
     vals = {"R": design.R, "H": design.H, "L": design.L, "Rz": design.Rz}
     pt = [float(np.clip(vals[a], gr.min(), gr.max())) for a, gr in zip(axes, grid) if len(gr) > 1]
     out = {k: float(np.ravel(interp[k]([pt] if pt else None))[0]) for k in COEFFS}
     cp = design.pocket_clearance if design.pocket_clearance is not None else meta.get("pocket_clearance_mm")
     return CrownStrength(**out, source="table", edge_mm=float(meta.get("edge_mm", float("nan"))),
                          design={"R": design.R, "H": design.H, "L": design.L, "Rz": design.Rz,
-                                 "pocket_clearance": cp})
+                                 "pocket_clearance": cp}, bearing=b.name, geometry_hash=geometry)
 
 
 __all__ = ["CrownStrength", "crown_strength", "crown_strength_interpolated", "solve_crown_segment",
-           "cache_dir", "strength_table_meta", "TABLE_FILE", "COEFFS", "MODEL_VERSION"]
+           "cache_dir", "strength_table_meta", "geometry_hash", "table_arrays_hash", "TABLE_FILE", "COEFFS",
+           "MODEL_VERSION", "FE_SECONDS"]

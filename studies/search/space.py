@@ -153,20 +153,14 @@ class CrownSpace:
 
     def check(self, design: CrownDesign) -> Feasibility:
         """The crown geometry's own verdict (`cage_env.geometry.crown.check_crown_design`, which raises
-        InputError for claws that do not hold the ball, merging claws, a pocket through the bottom…),
-        where the geometry module gives one; the violation is 1 (no graded measure)."""
+        InputError for claws that do not hold the ball, merging claws, a pocket through the bottom…);
+        the violation is 1 (no graded measure)."""
+        from cage_env.geometry.crown import check_crown_design
         try:
-            from cage_env.geometry import crown as crown_geo
-        except ImportError:
-            return Feasibility(True)
-        check = getattr(crown_geo, "check_crown_design", None) or getattr(crown_geo, "crown_geometry")
-        try:
-            g = check(self.bearing, design)
+            check_crown_design(self.bearing, design)
         except InputError as exc:
             return Feasibility(False, str(exc), 1.0)
-        if getattr(g, "feasible", True):
-            return Feasibility(True)
-        return Feasibility(False, getattr(g, "reason", "infeasible crown geometry"), 1.0)
+        return Feasibility(True)
 
 
 def _suggest(trial, name, dist):
