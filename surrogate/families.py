@@ -25,14 +25,12 @@ Model features (what the surrogate sees; `FEATURES`):
 
 A name ``log_X`` is log of column X, ``log1p_X`` is log(1 + X).
 
-`window_layout_table` computes the layout features and the feasibility of many designs at
-once with the formulas of `cage_env.geometry.window` (bar widths by its `bar_widths`, the same
-three checks); the tests hold it equal to `window_geometry(..., check=False)`, which is too
-slow (it builds the solid for the mass) to filter thousands of Sobol points.
+`window_layout_table` computes the layout features of many designs and takes their
+feasibility and narrowest bar from `cage_env.geometry.window.window_feasibility` (closed form,
+no solid, memoised), the one place that decides it.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +38,6 @@ import numpy as np
 from cage_env import families
 from cage_env.errors import InputError
 
-_SQ2 = math.sqrt(2.0)
 SHAPES = "CRD"
 
 
@@ -122,39 +119,18 @@ def window_layout_table(layouts, pocket_clearance_mm, guide_clearance_mm, bearin
         if len(s) != Z:
             raise InputError("layout", f"{s!r} has {len(s)} pockets, the bearing has {Z}")
         codes[i] = [SHAPES.index(c) for c in s]
-    cp = np.asarray(pocket_clearance_mm, dtype=float).reshape(N) * 1e-3
-    gc = np.asarray(guide_clearance_mm, dtype=float).reshape(N) * 1e-3
-    cage = b.cage
-    Dp = b.Dw + 2.0 * cp
-    Dm, W, bmin = b.Dm, cage.width, cage.min_bar_width
-    r = Dm / 2.0
-    # bar k between pocket k and k+1 at the pitch circle (geometry.window.bar_widths, row-wise)
-    half = np.where(codes == 2, (Dp / _SQ2)[:, None], (Dp / 2.0)[:, None])
-    ext = r * np.arcsin(np.minimum(half, r) / r)
-    bars = 2.0 * math.pi * r / Z - ext - np.roll(ext, -1, axis=1)
-    min_bar = bars.min(axis=1)
-    zc = np.minimum(Dp / _SQ2, W / 2.0 - bmin)
-    ext_z = np.where(codes == 2, zc[:, None], (Dp / 2.0)[:, None])
-    rims = (W / 2.0 - ext_z).min(axis=1)
-    has_d = (codes == 2).any(axis=1)
-    OD = b.outer_land_diameter - gc
-    reasons = []
-    for i in range(N):
-        if not OD[i] > Dm:
-            reasons.append(f"guide clearance leaves the cage OD inside the pitch diameter")
-        elif min_bar[i] < bmin - 1e-12:
-            reasons.append(f"bar of {min_bar[i] * 1e3:.3f} mm below the minimum {bmin * 1e3:g} mm")
-        elif has_d[i] and zc[i] < b.Dw / 2.0 + _SQ2 * cp[i] - 1e-12:
-            reasons.append("a diamond pocket does not fit axially")
-        elif rims[i] < max(bmin, 0.0) - 1e-12 or rims[i] <= 0.0:
-            reasons.append("side rim below the minimum")
-        else:
-            reasons.append("")
+    from cage_env.geometry.window import window_feasibility
+    from cage_env.inputs import WindowDesign
+    cp = np.asarray(pocket_clearance_mm, dtype=float).reshape(N)
+    gc = np.asarray(guide_clearance_mm, dtype=float).reshape(N)
+    verdicts = [window_feasibility(b, WindowDesign(layouts[i], float(cp[i]), float(gc[i]))) for i in range(N)]
+    reasons = [v.reason for v in verdicts]
+    min_bar = np.array([v.min_bar_mm for v in verdicts])
     changes = (codes != np.roll(codes, -1, axis=1)).sum(axis=1)
     return {
         "frac_C": (codes == 0).mean(axis=1), "frac_R": (codes == 1).mean(axis=1),
         "frac_D": (codes == 2).mean(axis=1), "changes_per_pocket": changes / Z,
-        "min_bar_mm": min_bar * 1e3, "feasible": np.array([not s for s in reasons]), "reason": reasons,
+        "min_bar_mm": min_bar, "feasible": np.array([v.feasible for v in verdicts]), "reason": reasons,
     }
 
 

@@ -282,3 +282,26 @@ def test_stl_export_is_watertight_with_the_solid_volume(b7005, tmp_path):
     geo = window_geometry(b7005, design)
     # trimesh's volume of the exported file against the solid's (0.1 %: an STL stores float32)
     assert m.volume * 1e-9 == pytest.approx(geo.volume, rel=1e-3)
+
+
+def test_one_feasibility_serves_the_environment_the_search_and_the_surrogate():
+    """`window_feasibility` decides; the environment, the search space and the surrogate's
+    table give its verdict, and a second ask is the memoised object."""
+    from cage_env.envs.cage_design import CageDesignEnv
+    from cage_env.geometry.window import window_feasibility
+    from studies.search.space import WindowSpace
+    from surrogate.families import window_layout_table
+    b = load_bearing("7005C")
+    env = CageDesignEnv(backend="sim", duration=0.003)
+    space = WindowSpace(b, "periodic")
+    for layout in ("C" * 14, "D" * 14, "CRCRCRCRCRCRCD"):
+        d = WindowDesign(layout, 0.15, 0.3)
+        f = window_feasibility(b, d)
+        assert window_feasibility(b, WindowDesign(layout, 0.15, 0.3)) is f
+        assert env.feasibility(d) == (f.feasible, f.reason)
+        s = space.check(d)
+        assert (s.feasible, s.reason, s.violation) == (f.feasible, f.reason, f.violation)
+        t = window_layout_table([layout], [0.15], [0.3], b)
+        assert (bool(t["feasible"][0]), t["reason"][0]) == (f.feasible, f.reason)
+        assert (f.violation > 0) == (not f.feasible)
+    assert not window_feasibility(b, WindowDesign("D" * 14, 0.15, 0.3)).feasible

@@ -4,7 +4,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..catalogue import load_bearing
-from ..errors import InputError
 from ..inputs import WINDOW_GUIDE_CLEARANCE, WINDOW_POCKET_CLEARANCE, WindowDesign
 from .common import CageEnvBase, from_unit, to_unit
 
@@ -188,7 +187,9 @@ class CageDesignEnv(CageEnvBase):
 
     # ---- feasibility and objectives
     def feasibility(self, design: WindowDesign) -> tuple[bool, str]:
-        return _window_feasibility(self.bearing, design)
+        from ..geometry.window import window_feasibility
+        f = window_feasibility(self.bearing, design)
+        return f.feasible, f.reason
 
     def _orbit_limit_mm(self, design: WindowDesign) -> float:
         return 0.5 * design.guide_clearance      # the cage centre can move by the radial clearance
@@ -196,7 +197,8 @@ class CageDesignEnv(CageEnvBase):
     # ---- drawing
     def _draw_design(self, ax, design: WindowDesign, feasible: bool) -> None:
         from matplotlib.patches import Circle, Polygon
-        geo = _window_geo(self.bearing, design)
+        from ..geometry.window import window_feasibility
+        geo = window_feasibility(self.bearing, design).geometry
         Dm = self.bearing.Dm * 1e3
         Dp = self.bearing.Dw * 1e3 + 2.0 * design.pocket_clearance
         R = 0.5 * Dm
@@ -233,30 +235,3 @@ class CageDesignEnv(CageEnvBase):
         ax.set_title(f"{design.layout}\nCp {design.pocket_clearance:.3f} mm, guide {design.guide_clearance:.3f} mm"
                      f" ({state})", fontsize=8, color="black" if feasible else "red")
 
-
-_GEO_CACHE: dict = {}
-_GEO_CACHE_MAX = 4096
-
-
-def _window_geo(bearing, design: WindowDesign):
-    """`window_geometry(check=False)` of a design, memoised per (bearing, design); None when the
-    geometry itself refuses the design (the message is then in `_window_feasibility`)."""
-    key = (bearing.name, design)
-    if key not in _GEO_CACHE:
-        from ..geometry.window import window_geometry
-        try:
-            val = window_geometry(bearing, design, check=False, mass_properties=False)
-        except InputError as exc:
-            val = exc
-        if len(_GEO_CACHE) >= _GEO_CACHE_MAX:
-            _GEO_CACHE.pop(next(iter(_GEO_CACHE)))
-        _GEO_CACHE[key] = val
-    val = _GEO_CACHE[key]
-    return None if isinstance(val, InputError) else val
-
-
-def _window_feasibility(bearing, design: WindowDesign) -> tuple[bool, str]:
-    geo = _window_geo(bearing, design)
-    if geo is None:
-        return False, str(_GEO_CACHE[(bearing.name, design)])
-    return bool(geo.feasible), geo.reason

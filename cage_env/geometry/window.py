@@ -344,6 +344,57 @@ def window_geometry(bearing, design, check: bool = True, segments: int = DEFAULT
     return geo
 
 
+@dataclass(frozen=True)
+class WindowFeasibility:
+    """The verdict on a window design: feasible or not, why, and by how much (`violation`, mm of
+    missing material: bar width, diamond axial reach or side rim; 1 where the geometry refuses
+    the design outright, 0 when feasible). `geometry`: its `window_geometry(check=False,
+    mass_properties=False)`, None where refused."""
+    feasible: bool
+    reason: str = ""
+    violation: float = 0.0
+    geometry: "WindowGeometry | None" = None
+
+    @property
+    def min_bar_mm(self) -> float:
+        return float("nan") if self.geometry is None else self.geometry.min_bar * 1e3
+
+
+_FEASIBILITY: dict = {}
+_FEASIBILITY_MAX = 4096
+
+
+def _bearing_key(bearing) -> tuple:
+    c = bearing.cage
+    return (bearing.name, bearing.Z, bearing.Dw, bearing.Dm, bearing.outer_land_diameter, bearing.guide_clearance,
+            c.type, c.bore, c.width, c.min_bar_width, c.pocket_clearance)
+
+
+def window_feasibility(bearing, design) -> WindowFeasibility:
+    """Whether a window design can be built (the one place that decides it; environments,
+    searches and surrogate tables ask here), memoised per bearing and design."""
+    key = (_bearing_key(bearing), design)
+    hit = _FEASIBILITY.get(key)
+    if hit is not None:
+        return hit
+    try:
+        g = window_geometry(bearing, design, check=False, mass_properties=False)
+    except InputError as exc:
+        res = WindowFeasibility(False, str(exc), 1.0)
+    else:
+        if g.feasible:
+            res = WindowFeasibility(True, geometry=g)
+        else:
+            deficits = [g.min_bar_required - g.min_bar, g.min_bar_required - float(g.side_rims.min())]
+            if "D" in g.layout:
+                deficits.append(bearing.Dw / 2.0 + _SQ2 * g.pocket_clearance - g.diamond_half_height)
+            res = WindowFeasibility(False, g.reason, max(max(deficits) * 1e3, 1e-3), g)
+    if len(_FEASIBILITY) >= _FEASIBILITY_MAX:
+        _FEASIBILITY.pop(next(iter(_FEASIBILITY)))
+    _FEASIBILITY[key] = res
+    return res
+
+
 def window_mesh(bearing, design, segments: int = DEFAULT_SEGMENTS):
     """The cage solid as (vertices (N, 3) in m, faces (M, 3)), e.g. for an STL file."""
     g = window_geometry(bearing, design, check=False, segments=segments)

@@ -110,20 +110,9 @@ class WindowSpace:
                 "guide_clearance_mm": design.guide_clearance}
 
     def check(self, design: WindowDesign) -> Feasibility:
-        from cage_env.geometry.window import window_geometry
-        try:
-            g = window_geometry(self.bearing, design, check=False, mass_properties=False)
-        except InputError as exc:
-            return Feasibility(False, str(exc), 1.0)
-        if g.feasible:
-            return Feasibility(True)
-        # How much is missing (mm): bar width, diamond axial reach, side rim; at least a small positive.
-        b = self.bearing
-        deficits = [g.min_bar_required - g.min_bar]
-        if "D" in g.layout:
-            deficits.append(b.Dw / 2.0 + 2 ** 0.5 * g.pocket_clearance - g.diamond_half_height)
-        deficits.append(g.min_bar_required - float(g.side_rims.min()))
-        return Feasibility(False, g.reason, max(max(deficits) * 1e3, 1e-3))
+        from cage_env.geometry.window import window_feasibility
+        f = window_feasibility(self.bearing, design)
+        return Feasibility(f.feasible, f.reason, f.violation)
 
 
 class CrownSpace:
