@@ -35,6 +35,36 @@ def test_envs_register_on_import_and_by_module_prefix(run_blocked):
     assert p.returncode == 0 and "CrownCageEnv" in p.stdout, p.stderr[-2000:]
 
 
+def test_the_simulator_does_not_load_the_environments():
+    """`import cage_env.simulate` (hence `import cage_env`) registers the ids by entry-point string
+    and imports no module of cage_env.envs, gymnasium installed or not."""
+    import subprocess
+    import sys
+    code = ("import sys, cage_env.simulate; import gymnasium as gym; "
+            "assert 'cage_env.envs' not in sys.modules and not any(m.startswith('cage_env.envs.') for m in sys.modules); "
+            "from cage_env.registration import ENTRY_POINTS; assert all(i in gym.registry for i in ENTRY_POINTS); "
+            "print('clean')")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert p.returncode == 0 and "clean" in p.stdout, p.stderr[-2000:]
+
+
+def test_every_id_makes_whichever_is_imported_first(run_blocked):
+    for first, second in (("gymnasium as gym", "cage_env"), ("cage_env", "gymnasium as gym")):
+        p = run_blocked((), f"""
+            import {first}
+            import {second}
+            import gymnasium as gym
+            from cage_env.registration import ENTRY_POINTS
+            for env_id in ENTRY_POINTS:
+                env = gym.make(env_id, backend="sim", duration=0.003)
+                print(env_id, type(env.unwrapped).__name__)
+                env.close()
+        """)
+        assert p.returncode == 0, p.stderr[-2000:]
+        made = p.stdout.split()
+        assert made[1::2] == ["CageDesignEnv", "CrownCageEnv", "MOCageDesignEnv", "MOCrownCageEnv"], p.stdout
+
+
 def test_cage_env_imports_no_layer_above_it():
     """No module of cage_env imports surrogate or studies (they plug in through entry points)."""
     pat = re.compile(r"^\s*(from|import) (surrogate|studies)\b", re.M)

@@ -8,8 +8,8 @@
   MO-Gymnasium's reward convention, `step()` returning the vector reward (`cage_env.envs.mo`;
   mo-gymnasium itself is not needed to register or make them).
 
-The ids are those of the family records (`cage_env.families`); their Version History is in
-the class docstrings.
+The ids are those of the family records (`cage_env.families`), registered by entry-point
+string in `cage_env.registration`; their Version History is in the class docstrings.
 
 Both take ``mode="oneshot" | "refine"``, ``backend="sim" | "surrogate" | <evaluator> | <object with
 predict>`` (`cage_env.evaluation`)
@@ -19,36 +19,12 @@ the reward, the mo- ids the vector.
 """
 from __future__ import annotations
 
-from gymnasium.envs.registration import register, registry
-
-from .cage_design import CageDesignEnv
 from ..evaluation import Evaluation
+from ..registration import ENV_IDS, MO_ENV_IDS
+from .cage_design import CageDesignEnv
 from .common import CONDITION_RANGES, REFERENCE_CONDITIONS
 from .crown_cage import CrownCageEnv
-from .mo import MOCageDesignEnv, MOCrownCageEnv, mo_id
-
-from ..families import CROWN, WINDOW
-
-ENV_IDS = (WINDOW.env_id, CROWN.env_id)
-_ENTRY_POINTS = {
-    WINDOW.env_id: "cage_env.envs.cage_design:CageDesignEnv",
-    CROWN.env_id: "cage_env.envs.crown_cage:CrownCageEnv",
-}
-
-#: The MO-Gymnasium ids (vector reward), at the version of the scalar ids.
-MO_ENV_IDS = (mo_id(WINDOW.env_id), mo_id(CROWN.env_id))
-_MO_ENTRY_POINTS = {
-    mo_id(WINDOW.env_id): "cage_env.envs.mo:MOCageDesignEnv",
-    mo_id(CROWN.env_id): "cage_env.envs.mo:MOCrownCageEnv",
-}
-
-for _id, _entry in _ENTRY_POINTS.items():
-    if _id not in registry:
-        register(id=_id, entry_point=_entry)
-# Gymnasium's passive env checker expects a scalar reward (mo_gymnasium.make disables it too)
-for _id, _entry in _MO_ENTRY_POINTS.items():
-    if _id not in registry:
-        register(id=_id, entry_point=_entry, disable_env_checker=True)
+from .mo import MOCageDesignEnv, MOCrownCageEnv
 
 
 __all__ = ["ENV_IDS", "MO_ENV_IDS", "CageDesignEnv", "CrownCageEnv", "MOCageDesignEnv", "MOCrownCageEnv",

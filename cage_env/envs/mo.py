@@ -99,7 +99,3 @@ class MOCrownCageEnv(_VectorRewardMixin, CrownCageEnv):
     """`cage_env/mo-CrownCage-v1`: `CrownCageEnv` whose reward is the vector reward (module docstring)."""
 
 
-def mo_id(env_id: str) -> str:
-    """The MO id of a scalar id: ``cage_env/CageDesign-v1`` → ``cage_env/mo-CageDesign-v1``."""
-    ns, name = env_id.split("/", 1)
-    return f"{ns}/mo-{name}"
