@@ -218,7 +218,8 @@ class PredictorEvaluator:
 
     A `SimulationError` from predict is a failed (an `InfeasibleDesign`: infeasible) evaluation;
     non-finite required metrics make it failed; a mapping without the required metric keys is a
-    defect of the predictor (KeyError)."""
+    defect of the predictor (KeyError). A subclass may refuse more of the finite metrics in
+    `accept`."""
     name = "predictor"
 
     def __init__(self, predictor):
@@ -241,6 +242,10 @@ class PredictorEvaluator:
         bad = [k for k in REQUIRED_METRICS if k not in metrics]
         if bad:
             return Evaluation("failed", f"non-finite prediction: {', '.join(bad)}", metrics)
+        return self.accept(metrics)
+
+    def accept(self, metrics: dict) -> Evaluation:
+        """The evaluation of a prediction whose required metrics are all finite."""
         return Evaluation("ok", "", metrics)
 
     def describe(self) -> dict:

@@ -2,28 +2,14 @@
 from __future__ import annotations
 
 import os
-import warnings
 from pathlib import Path
+
+from cage_env.evaluation import PredictorEvaluator
+
+from .versions import PhysicsVersionWarning, check_physics_version  # noqa: F401  (re-exported)
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 MODELS_ENV = "CAGE_ENV_MODELS"
-
-
-class PhysicsVersionWarning(UserWarning):
-    """A dataset or model was made with another physics_version than the simulator's."""
-
-
-def check_physics_version(version, what: str) -> bool:
-    """Warn (PhysicsVersionWarning) when `version` is not the simulator's; True when equal."""
-    from cage_env.simulate import PHYSICS_VERSION
-    if str(version) != str(PHYSICS_VERSION):
-        warnings.warn(f"{what} was made with physics_version {version}, the simulator is physics_version "
-                      f"{PHYSICS_VERSION}; its numbers may not match the simulator. Rebuild on this physics: "
-                      f"cage-env dataset build --family FAMILY --out DATA && "
-                      f"cage-env surrogate train --data DATA --out MODEL", PhysicsVersionWarning,
-                      stacklevel=3)
-        return False
-    return True
 
 
 def models_dir() -> Path:
@@ -74,27 +60,20 @@ def load_reference_model(family: str = "window"):
     return load_model(None, family=family)
 
 
-class SurrogateEvaluator:
-    """A trained model as a `cage_env.evaluation.Evaluator`: ``evaluate(design, condition) ->
-    Evaluation`` (the predictive means; an infeasible design is "infeasible", a non-finite
-    prediction "failed"), ``describe()``."""
+class SurrogateEvaluator(PredictorEvaluator):
+    """A trained model as a `cage_env.evaluation.Evaluator`: the `PredictorEvaluator` of its
+    ``predict`` (the predictive means; an infeasible design is "infeasible", a non-finite
+    prediction "failed"), which also fails a prediction outside the physical range and names the
+    model in ``meta``."""
     name = "surrogate"
 
     def __init__(self, model, bearing=None):
+        super().__init__(model)
         self.model = model
         self.bearing = bearing
 
-    def evaluate(self, design, condition):
-        from cage_env.errors import SimulationError
-        from cage_env.evaluation import REQUIRED_METRICS, Evaluation, finite_metrics
-        try:
-            out = self.model.predict(design, condition)
-        except SimulationError as exc:          # InfeasibleDesign: a layout that cannot be built
-            return Evaluation.from_error(exc)
-        metrics = finite_metrics(out)
-        bad = [k for k in REQUIRED_METRICS if k not in metrics]
-        if bad:
-            return Evaluation("failed", f"non-finite prediction: {', '.join(bad)}", metrics)
+    def accept(self, metrics: dict):
+        from cage_env.evaluation import Evaluation
         from cage_env.metrics import out_of_range
         wrong = out_of_range(metrics)
         if wrong:       # a model that predicts the impossible has no result here, only the reason

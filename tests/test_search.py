@@ -314,3 +314,19 @@ def test_main_preset_is_the_documented_job():
     cfg = config_from_args(args)
     assert args.trials == 5 and cfg.duration == 0.05
     assert cfg.settle == pytest.approx(run_budget("7005C", 3000.0, 0.05).settle_s)
+
+
+def test_the_backends_are_the_installed_evaluators_and_assisted(monkeypatch):
+    """--backend offers `evaluator_names()` (a new plug-in appears without editing the search)
+    and the surrogate-assisted loop; the surrogate's evaluator is the predictor adapter."""
+    from cage_env import evaluation
+    from cage_env.cli import build_parser
+    from surrogate import SurrogateEvaluator
+    assert issubclass(SurrogateEvaluator, evaluation.PredictorEvaluator)
+
+    def choices():
+        search = build_parser(["search"])._subparsers._group_actions[0].choices["search"]
+        return next(a.choices for a in search._actions if a.dest == "backend")
+    assert tuple(choices()) == (*evaluation.evaluator_names(), "assisted")
+    monkeypatch.setattr(evaluation, "evaluator_names", lambda: ("sim", "other", "surrogate"))
+    assert tuple(choices()) == ("sim", "other", "surrogate", "assisted")

@@ -46,8 +46,11 @@ def register(sub) -> None:
     s.add_argument("--fr", type=float, default=None, help="radial load (N)")
     s.add_argument("--rpm", type=float, default=None, help="inner-ring speed (r/min)")
     s.add_argument("--trials", type=int, default=None, help=f"new trials to run in this command (default {DEFAULT_TRIALS})")
-    s.add_argument("--backend", choices=("sim", "surrogate", "assisted"), default="sim",
-                   help="sim: the simulator; surrogate/assisted: a trained surrogate model (--model)")
+    from cage_env.evaluation import evaluator_names
+    from .study import ASSISTED
+    s.add_argument("--backend", choices=(*evaluator_names(), ASSISTED), default="sim",
+                   help="sim: the simulator; another name: an installed evaluator (group cage_env.evaluators; "
+                        "surrogate: a trained surrogate model, --model); assisted: the surrogate-assisted loop")
     s.add_argument("--model", default=None, help="trained surrogate model (surrogate and assisted backends)")
     from cage_env.cli import add_run_flags
     add_run_flags(s)

@@ -177,7 +177,7 @@ def load(path, ok_only: bool = False, warn_version: bool = True):
     st = DatasetStore(path)
     df = st.read(include_journal=True)
     if warn_version:
-        from .._api import check_physics_version
+        from ..versions import check_physics_version
         check_physics_version(st.manifest.get("physics_version"), f"dataset {path}")
     if ok_only:
         df = df[df["status"] == "ok"].reset_index(drop=True)

@@ -37,7 +37,7 @@ def _acc(spec, y, mean, lo=None, hi=None, zmean=None):
 
 def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0, replicates=None) -> dict:
     from .. import load_model
-    from .._api import check_physics_version
+    from ..versions import check_physics_version
     from ..dataset import load
     from ..dataset.store import read_manifest
     from . import baselines as B
