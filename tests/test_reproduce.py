@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from cage_env.cli import main
 
 WINDOW_FIGURES = ["orbits.png", "whirl_radius.png", "skid.png", "metrics_summary.png", "wear_rate.png",
@@ -98,3 +100,32 @@ def test_directions_figure_from_the_analysis(tmp_path):
     path = directions_figure(analysis, "window", tmp_path / "d.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert directions_figure({}, "window", tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
+
+
+def test_the_runner_runs_a_registered_case_module_and_names_no_package(tmp_path, monkeypatch):
+    """A package registers its case module with the runner (the runner imports none by name); the
+    executor is cage_env.workers's, which the dataset runner re-exports."""
+    import sys
+    from pathlib import Path
+
+    import cage_env.workers
+    from cage_env.errors import InputError
+    from studies.reproduce import runner
+    from surrogate.dataset import runner as dataset_runner
+    assert dataset_runner.make_executor is cage_env.workers.make_executor
+    src = Path(runner.__file__).read_text()
+    assert "studies.validation" not in src and "surrogate" not in src
+    (tmp_path / "toy_cases.py").write_text(
+        "def case_inputs(spec):\n    return {'x': spec['x']}\n\n"
+        "def simulate_case(spec):\n    return 'ok', '', {'metrics': {'y': 2 * spec['x']}}, None\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(runner, "CASE_MODULES", dict(runner.CASE_MODULES))
+    out = tmp_path / "out"
+    spec = {"study": "toy", "case_id": "a", "seed": 0, "duration": 0.1, "settle": 0.0, "x": 3, "out": str(out)}
+    with pytest.raises(InputError, match="register_case_module"):
+        runner.run_cases([spec], out, workers=0, progress=False)
+    runner.register_case_module("toy", "toy_cases")
+    counts = runner.run_cases([spec], out, workers=0, progress=False)
+    assert counts["ok"] == 1 and counts["executor"]["runner"] == "cage_env.workers"
+    assert runner.read_record(out, "a")["metrics"] == {"y": 6}
+    sys.modules.pop("toy_cases", None)

@@ -7,8 +7,7 @@ Machines 2025, 13(11), 991, doi:10.3390/machines13110991).
 - `crown`: the 6207 crown cage, one-at-a-time sweeps of R, H, L, Rz at Fr = 2000 N,
   20 000 r/min (`crown.py`).
 
-Both run their cases in worker processes (the dataset runner's executor,
-`surrogate.dataset.runner.make_executor`, when it is importable) through `runner.py`,
+Both run their cases in worker processes (`cage_env.workers.make_executor`) through `runner.py`,
 which saves each finished case as ``DIR/cases/<case_id>.json`` (+ ``.npz`` with the
 decimated series the figures need) and skips finished cases on a rerun. Tables (CSV and
 JSON) and PNG figures are then built from the saved cases. The command is

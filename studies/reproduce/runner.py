@@ -8,9 +8,14 @@ A worker simulates it (`run_case`) and writes, atomically,
 
 the JSON last, so its presence marks a finished case. A rerun skips every case whose record
 exists with the same settings (duration, settle, seed, physics version); failed and
-infeasible cases are skipped too unless ``retry_failed``. The executor is the dataset
-runner's (`surrogate.dataset.runner.make_executor`: spawn pool, the numba cache warmed in the
-parent, one thread per worker); ``workers=0`` runs in this process.
+infeasible cases are skipped too unless ``retry_failed``. The executor is
+`cage_env.workers.make_executor` (spawn pool, the numba cache warmed in the parent, one thread
+per worker); ``workers=0`` runs in this process.
+
+A spec's ``study`` names its case module (``case_inputs(spec)``, ``simulate_case(spec)``) in
+`CASE_MODULES`: the reproduction studies are there from the start, another package adds its
+own with `register_case_module` (the runner imports none of them by name: they import it).
+`run_cases` writes the module into each spec it submits, so a worker needs no registry.
 """
 from __future__ import annotations
 
@@ -30,8 +35,27 @@ from cage_env.errors import SimulationError
 from cage_env.jsonio import dumps
 
 STUDIES = {"window": "studies.reproduce.window", "crown": "studies.reproduce.crown"}
-#: case modules the runner can execute (the reproduction studies and the validation cases)
-CASE_MODULES = dict(STUDIES, validation="studies.validation.cases")
+#: study -> case module the runner can execute: the reproduction studies, and what other packages register
+CASE_MODULES = dict(STUDIES)
+
+
+def register_case_module(study: str, module: str) -> None:
+    """Let the runner execute the specs whose ``study`` is `study` with the case module `module`
+    (its import name)."""
+    CASE_MODULES[str(study)] = str(module)
+
+
+def case_module(spec: dict) -> str:
+    """The case module of a spec: its ``case_module``, else the one registered for its study."""
+    if spec.get("case_module"):
+        return spec["case_module"]
+    try:
+        return CASE_MODULES[spec["study"]]
+    except KeyError:
+        from cage_env.errors import InputError
+        raise InputError("study", f"no case module registered for study {spec['study']!r} (registered: "
+                                  f"{', '.join(CASE_MODULES)}); its package calls "
+                                  f"studies.reproduce.runner.register_case_module") from None
 FINISHED = ("ok", "failed", "infeasible")
 
 
@@ -94,7 +118,7 @@ def run_case(spec: dict) -> dict:
     is a defect and propagates (the study stops, nothing is recorded for the case)."""
     from cage_env.workers import pin_threads
     pin_threads()
-    study = importlib.import_module(CASE_MODULES[spec["study"]])
+    study = importlib.import_module(case_module(spec))
     t0 = time.perf_counter()
     record = {"case_id": spec["case_id"], "study": spec["study"], "inputs": study.case_inputs(spec),
               "settings": settings_of(spec)}
@@ -111,11 +135,11 @@ def run_case(spec: dict) -> dict:
 
 @contextlib.contextmanager
 def _executor(workers: int):
-    """(executor, slots, description): the dataset runner's executor (spawn pool, warmed numba
+    """(executor, slots, description): `cage_env.workers.make_executor` (spawn pool, warmed numba
     cache, one thread per worker; serial for workers = 0), at most one case per worker in flight."""
-    from surrogate.dataset.runner import make_executor
+    from cage_env.workers import make_executor
     with make_executor(workers) as (ex, slots, desc):
-        yield ex, max(1, min(slots, workers or 1)), dict(desc, runner="surrogate.dataset.runner")
+        yield ex, max(1, min(slots, workers or 1)), dict(desc, runner="cage_env.workers")
 
 
 def simulated_fields(bearing, design, spec: dict, geometry: dict):
@@ -139,7 +163,7 @@ def run_cases(specs: list[dict], out, workers: int = 2, retry_failed: bool = Fal
     Cases start in plan order; at most `workers` are in flight (a case is long, so a deeper
     queue would only make an interrupt lose more work)."""
     t0 = time.perf_counter()
-    todo = [s for s in specs if not is_finished(out, s, retry_failed)]
+    todo = [dict(s, case_module=case_module(s)) for s in specs if not is_finished(out, s, retry_failed)]
     skipped = len(specs) - len(todo)
     counts = {"planned": len(specs), "skipped_finished": skipped, "run": 0, "ok": 0, "failed": 0,
               "infeasible": 0}

@@ -69,7 +69,8 @@ def execute(store: DatasetStore, specs: list[dict], workers: int = 1, scheduler:
             progress: bool = True, label: str = "build") -> dict:
     """Run `specs` into `store`; returns the build record (also appended to the manifest)."""
     from cage_env.progress import progress_bar
-    from .runner import make_executor, run_all
+    from cage_env.workers import make_executor
+    from .runner import run_all
     rec = {"kind": label, "started": _now(), "to_run": len(specs), "finished": 0, "failed": 0,
            "interrupted": False}
     from cage_env.errors import FailureGuard
@@ -128,7 +129,7 @@ def build(out, family: str = "window", n: int = 16, workers: int = 1, scheduler:
     get_family(family)
     if isinstance(n, bool) or int(n) != n or not 1 <= n <= MAX_RUNS:
         raise InputError("n", f"expected a whole number of runs from 1 to {MAX_RUNS:,}, got {n!r}")
-    from .runner import check_executor
+    from cage_env.workers import check_executor
     check_executor(workers, scheduler)
     if seed is not None and (isinstance(seed, bool) or int(seed) != seed or not 0 <= int(seed) < 2 ** 32):
         raise InputError("seed", f"expected an integer in [0, 2^32), got {seed!r}")

@@ -36,7 +36,7 @@ def replicate(data, out, n: int = 40, seeds=(1, 2), workers: int = 1, scheduler:
     from .store import open_store, read_manifest
     if isinstance(n, bool) or int(n) != n or n < 2:
         raise InputError("n", f"expected an integer >= 2 runs to replicate, got {n!r}")
-    from .runner import check_executor
+    from cage_env.workers import check_executor
     check_executor(workers, scheduler)
     seeds = [int(s) for s in seeds]
     m = read_manifest(data)

@@ -52,7 +52,7 @@ def refine(model_path, data, n: int, pool: int | None = None, workers: int = 1, 
     from .ensemble import train_from_dataset
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise InputError("n", f"expected a positive integer, got {n!r}")
-    from ..dataset.runner import check_executor
+    from cage_env.workers import check_executor
     check_executor(workers, scheduler)
     model = load_model(model_path)
     m = read_manifest(data)
