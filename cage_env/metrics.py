@@ -73,12 +73,11 @@ ACCEL_BAND_HZ = (10.0, 10_000.0)
 #: A pocket contact that closes faster than this (m/s) is an impact, not a ball settling on a wall;
 #: 0.01 m/s is 0.4 % of the ball's orbital speed at the window reference condition.
 IMPACT_SPEED = 0.01
-#: motion_class codes (the metric is the index). Classes after the cage-motion types of the
+#: motion_class codes (`motion_class`): 0 stable, 1 forward whirl, 2 backward whirl, 3 irregular. Classes after the cage-motion types of the
 #: literature (a stable cage; regular circular whirl, forward or backward; disordered whirl),
 #: operationalised here on the orbit of the evaluation window: stable when the orbit radius is
 #: below STABLE_RADIUS of the clearance, a whirl when the orbit is regular (coefficient of
 #: variation of its radius below REGULAR_CV), its sense from the whirl frequency ratio.
-MOTION_CLASSES = ("stable", "forward_whirl", "backward_whirl", "irregular")
 STABLE_RADIUS = 0.1
 REGULAR_CV = 0.3
 #: the evaluation window is split into this many sub-windows for the stationarity drift

@@ -174,8 +174,3 @@ class Normaliser:
         return [{"name": n, "key": k, "unit": OBJECTIVES[n].unit, "map": OBJECTIVES[n].scale,
                  "bounds": list(self.bounds[n])} for n, k in zip(self.names, self.keys)]
 
-
-def normalised_objectives(metrics, bearing, names=DEFAULT_OBJECTIVES) -> np.ndarray:
-    """The objectives of one evaluation's metrics, each in [0, 1] (`Normaliser.clipped`)."""
-    norm = Normaliser(names, bearing)
-    return norm.clipped(norm.values(metrics))

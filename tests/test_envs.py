@@ -16,8 +16,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import cage_env.envs  # noqa: F401  (registers the ids)
-from cage_env.envs.common import (CONDITION_RANGES, FAILED_PENALTY, INFEASIBLE_PENALTY, REFERENCE_CONDITIONS,
-                                  near_reference, sample_condition)
+from cage_env.envs.common import CONDITION_RANGES, sample_condition
+from cage_env.families import FAMILIES, near_reference
+from cage_env.objectives import PENALTY
 from cage_env.errors import InfeasibleDesign, InputError, NoEquilibrium
 from cage_env.inputs import CrownDesign, WindowDesign
 
@@ -190,8 +191,8 @@ def test_infeasible_design_not_simulated():
     obs, rew, term, trunc, info = finite_step(env.step(env.design_to_action(WindowDesign("diamond", 0.15, 0.3))))
     assert info["feasible"] is False and info["status"] == "infeasible" and "bar" in info["reason"]
     assert Counting.n == 0 and info["metrics"] == {}
-    assert rew == pytest.approx(-INFEASIBLE_PENALTY)       # default weights sum to 1
-    assert np.all(info["vector_reward"] == -INFEASIBLE_PENALTY) and term
+    assert rew == pytest.approx(-PENALTY)       # default weights sum to 1
+    assert np.all(info["vector_reward"] == -PENALTY) and term
     # rectangle-diamond fits at Cp 0.15 mm (1.0 mm bars) but not at 0.35 mm
     *_, info = env.step(env.design_to_action(WindowDesign("rectangle-diamond", 0.15, 0.3)))
     assert info["feasible"] is True and Counting.n == 1
@@ -207,7 +208,7 @@ def test_failed_evaluation_penalty():
         assert np.all(np.isfinite(obs))
         obs, rew, *_, info = finite_step(env.step(env.action_space.sample()))
         assert info["status"] == "failed" and rew == 0.0          # penalty → penalty: no improvement
-        assert np.all(obs[8:12] == FAILED_PENALTY)
+        assert np.all(obs[8:12] == PENALTY)
     env = make(CROWN, "oneshot", backend=RejectingBackendForTests("crown.L"))
     env.reset(seed=0)
     *_, info = finite_step(env.step(env.action_space.sample()))
@@ -262,7 +263,7 @@ def test_condition_sampling_excludes_references(family):
         assert r["fa"][0] <= c.fa <= r["fa"][1] and r["fr"][0] <= c.fr <= r["fr"][1]
         assert r["rpm"][0] <= c.rpm <= r["rpm"][1]
         assert not near_reference(family, c.fa, c.fr, c.rpm)
-    for ref in REFERENCE_CONDITIONS[family]:
+    for ref in FAMILIES[family].reference_conditions:
         assert near_reference(family, ref["fa"] if ref["fa"] is not None else 123.0, ref["fr"], ref["rpm"])
     # log-uniform speed: the median is the geometric mean of the range
     med = np.median([c.rpm for c in cs])

@@ -214,7 +214,7 @@ def test_stl_export_is_watertight(cal, tmp_path):
 
 
 def test_geometry_is_cached_per_design(b6207):
-    # speed is the benchmark suite's business (brief: no timed unit tests); the cache is not
+    # speed is the benchmark suite's business (`cage-env bench`), not a unit test's; the cache is not
     d = CrownDesign(R=5.55, H=1.95, L=2.45, Rz=8.15)       # a design no other test builds
     g = crown.crown_geometry(b6207, d)
     assert crown.crown_geometry(b6207, CrownDesign(R=5.55 + 1e-12, H=1.95, L=2.45, Rz=8.15)) is g

@@ -159,7 +159,7 @@ def test_mass_of_circle_layout(b7005):
     prism = math.pi * a * a * (RO - RI)            # straight prism through the 4.4 mm wall
     hand = RHO * (shell - Z * prism)               # 2.89 g
     # the prism ignores the curvature of bore and OD across the hole (it overstates the hole by
-    # 0.5 %, the mass comes out 0.2 % under the estimate): 2 % is the brief's bound
+    # 0.5 %, the mass comes out 0.2 % under the estimate): held to 2 %
     assert g.mass * 1e3 == pytest.approx(hand, rel=0.02)
     # against the exact integral: polygons of the circles' area leave an O(segments^-4) error,
     # 1e-8 at 128 segments; 1e-5 leaves room for the float tolerance of the CSG
@@ -180,7 +180,7 @@ def test_inertia_of_circle_layout(b7005):
     izz = m_shell * (RO**2 + RI**2) / 2 - Z * hole_zz
     # Ixx = Izz/2 + ∫ z² dm (the holes are spread evenly around the axis)
     ixx = izz / 2 + m_shell * W**2 / 12 - Z * RHO * L * s2
-    # the prism approximation is off by 0.2 % here (as for the mass); the brief allows 5 %, we hold 1 %
+    # the prism approximation is off by 0.2 % here (as for the mass): held to 1 %
     assert I[2, 2] == pytest.approx(izz, rel=0.01)
     assert I[0, 0] == pytest.approx(ixx, rel=0.01)
     # exact hole integrals: as tight as the mass
@@ -199,7 +199,7 @@ def test_refinement_and_independent_integrator(b7005):
     d = WindowDesign("rectangle-diamond")
     m64 = window_geometry(b7005, d, segments=64)
     m256 = window_geometry(b7005, d, segments=256)
-    # brief's bound 0.5 %; equal-area polygons give ~1e-7, so hold 1e-5
+    # mesh convergence, 64 against 256 segments: equal-area polygons give ~1e-7, so hold 1e-5
     assert abs(m64.mass / m256.mass - 1) < 1e-5
     assert abs(m64.inertia[2, 2] / m256.inertia[2, 2] - 1) < 1e-5
     v, f = window_mesh(b7005, d, segments=64)
@@ -214,7 +214,7 @@ def test_refinement_and_independent_integrator(b7005):
 
 
 def test_solid_is_built_once_per_design(b7005):
-    # speed belongs to the benchmark suite (brief: no timed unit tests); what is tested here is
+    # speed belongs to the benchmark suite (`cage-env bench`), not to a unit test; what is tested here is
     # that a repeated design reuses its CSG solid and a feasibility check builds none
     from cage_env.geometry.window import _solid_properties
     d = WindowDesign("circle-rectangle", pocket_clearance=0.111)     # clearance no other test uses

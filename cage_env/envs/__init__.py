@@ -22,10 +22,10 @@ from __future__ import annotations
 from ..evaluation import Evaluation
 from ..registration import ENV_IDS, MO_ENV_IDS
 from .cage_design import CageDesignEnv
-from .common import CONDITION_RANGES, REFERENCE_CONDITIONS
+from .common import CONDITION_RANGES
 from .crown_cage import CrownCageEnv
 from .mo import MOCageDesignEnv, MOCrownCageEnv
 
 
 __all__ = ["ENV_IDS", "MO_ENV_IDS", "CageDesignEnv", "CrownCageEnv", "MOCageDesignEnv", "MOCrownCageEnv",
-           "Evaluation", "CONDITION_RANGES", "REFERENCE_CONDITIONS"]
+           "Evaluation", "CONDITION_RANGES"]

@@ -79,10 +79,10 @@ class CageDesignEnv(CageEnvBase):
 
     ## Starting State
 
-    The condition is drawn at reset: Fa uniform in 10–100 N, Fr uniform in 0–200 N, speed
-    log-uniform in 1000–10 000 r/min, rejecting samples near the six reference load cases
-    (Fa/Fr = 30/0, 30/30, 30/60, 50/0, 50/50, 50/100 N at 3000 r/min; within ±4.5 N, ±10 N and
-    ±12 % speed), which are held out for testing. `reset(options={"fa": .., "fr": .., "rpm": ..})`
+    The condition is drawn at reset from the window family record (`cage_env.families.WINDOW`):
+    Fa and Fr uniform and the speed log-uniform in its `condition_ranges`, rejecting samples near
+    its `reference_conditions` (`cage_env.families.near_reference`), which are held out for
+    testing. `reset(options={"fa": .., "fr": .., "rpm": ..})`
     fixes it (reference conditions included).
 
     ## Episode End
@@ -107,9 +107,8 @@ class CageDesignEnv(CageEnvBase):
     ```
 
     `backend`: "sim" (the simulator with `duration`, `settle` in s and seed `sim_seed`; None is
-    the run-length rule of `cage_env.families`, in cage revolutions at each condition: by
-    default 10 of settle and 30 evaluated, 1.9 s at 3000 r/min and 5.6 s at 1000 r/min; a
-    shorter `duration` scales the settle down with it, one that is too short for the slowest
+    the run-length rule of `cage_env.families` (`run_budget`), in cage revolutions at each
+    condition (`cage-env simulate --json` reports the duration it gives at one); a shorter `duration` scales the settle down with it, one that is too short for the slowest
     speed of the range is refused at construction; results cached by design and condition in
     a process-wide LRU, `cache_size` for a private one, 0 for none), "surrogate" (the shipped
     reference model of the family, or the one at `model_path`; milliseconds per step), any

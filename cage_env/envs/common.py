@@ -20,8 +20,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ..errors import InputError, check_number
-from ..evaluation import REQUIRED_METRICS, Evaluation  # noqa: F401  (REQUIRED_METRICS re-exported)
-from ..families import FAMILIES, get_family, near_reference  # noqa: F401  (near_reference re-exported)
+from ..evaluation import Evaluation
+from ..families import FAMILIES, get_family, near_reference
 from ..inputs import Condition
 from ..objectives import OBJECTIVE_NAMES, PENALTY, Normaliser
 
@@ -29,9 +29,6 @@ from ..objectives import OBJECTIVE_NAMES, PENALTY, Normaliser
 
 #: Operating ranges of the environments (the family records'): (lo, hi) of Fa (N), Fr (N), speed (r/min).
 CONDITION_RANGES = {name: fam.condition_ranges for name, fam in FAMILIES.items()}
-#: Reference conditions of the family records, held out from training. ``fa=None`` means any Fa:
-#: the crown reference point is given by Fr and speed only, so it is excluded for every Fa.
-REFERENCE_CONDITIONS = {name: fam.reference_conditions for name, fam in FAMILIES.items()}
 
 
 def sample_condition(family: str, rng: np.random.Generator) -> Condition:
@@ -96,10 +93,6 @@ def to_unit(x: float, lo: float, hi: float) -> float:
 
 # --------------------------------------------------------------------------- objectives
 
-#: Objective value of every objective of an infeasible design (not simulated): the worst, 1.
-INFEASIBLE_PENALTY = PENALTY
-#: Objective value of every objective when the evaluation failed (status "failed"): the worst, 1.
-FAILED_PENALTY = PENALTY
 
 
 # --------------------------------------------------------------------------- evaluators
@@ -209,11 +202,9 @@ class CageEnvBase(gym.Env):
 
     def objectives(self, design, ev: Evaluation) -> np.ndarray:
         """Objectives (to minimise, each in [0, 1], `cage_env.objectives`) of an evaluation; the
-        penalty when it is not "ok"."""
-        if ev.status == "infeasible":
-            return np.full(4, INFEASIBLE_PENALTY)
+        penalty (`objectives.PENALTY`, the worst) when it is not "ok" (infeasible or failed)."""
         if ev.status != "ok":
-            return np.full(4, FAILED_PENALTY)
+            return np.full(4, PENALTY)
         return self.normaliser.clipped(self.normaliser.values(ev.metrics))
 
     # ---- Gymnasium API

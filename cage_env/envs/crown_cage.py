@@ -79,9 +79,10 @@ class CrownCageEnv(CageEnvBase):
 
     ## Starting State
 
-    The condition is drawn at reset: Fa uniform in 0–500 N, Fr uniform in 500–3000 N, speed
-    log-uniform in 5000–25 000 r/min, rejecting samples near the reference point Fr = 2000 N,
-    20 000 r/min (within ±125 N and ±8 % speed, for every Fa), held out for testing.
+    The condition is drawn at reset from the crown family record (`cage_env.families.CROWN`):
+    Fa and Fr uniform and the speed log-uniform in its `condition_ranges`, rejecting samples near
+    its `reference_conditions` (for every Fa; `cage_env.families.near_reference`), held out for
+    testing.
     `reset(options={"fa": .., "fr": .., "rpm": ..})` fixes it.
 
     ## Episode End
@@ -105,7 +106,7 @@ class CrownCageEnv(CageEnvBase):
     ```
 
     As CageDesign-v1 (the surrogate is the shipped crown model); with `duration=None` a
-    simulator run is 40 cage revolutions, 0.30 s at 20 000 r/min and 1.2 s at 5000 r/min.
+    simulator run follows the crown family's run-length rule (`cage_env.families.run_budget`).
 
     ## Version History
 
