@@ -159,7 +159,7 @@ def test_mass_of_circle_layout(b7005):
     prism = math.pi * a * a * (RO - RI)            # straight prism through the 4.4 mm wall
     hand = RHO * (shell - Z * prism)               # 2.89 g
     # the prism ignores the curvature of bore and OD across the hole (it overstates the hole by
-    # 0.5 %, the mass comes out 0.2 % under the estimate): 2 % is the brief's bound
+    # 0.5 %, the mass comes out 0.2 % under the estimate): held to 2 %
     assert g.mass * 1e3 == pytest.approx(hand, rel=0.02)
     # against the exact integral: polygons of the circles' area leave an O(segments^-4) error,
     # 1e-8 at 128 segments; 1e-5 leaves room for the float tolerance of the CSG
@@ -180,7 +180,7 @@ def test_inertia_of_circle_layout(b7005):
     izz = m_shell * (RO**2 + RI**2) / 2 - Z * hole_zz
     # Ixx = Izz/2 + ∫ z² dm (the holes are spread evenly around the axis)
     ixx = izz / 2 + m_shell * W**2 / 12 - Z * RHO * L * s2
-    # the prism approximation is off by 0.2 % here (as for the mass); the brief allows 5 %, we hold 1 %
+    # the prism approximation is off by 0.2 % here (as for the mass): held to 1 %
     assert I[2, 2] == pytest.approx(izz, rel=0.01)
     assert I[0, 0] == pytest.approx(ixx, rel=0.01)
     # exact hole integrals: as tight as the mass
@@ -199,7 +199,7 @@ def test_refinement_and_independent_integrator(b7005):
     d = WindowDesign("rectangle-diamond")
     m64 = window_geometry(b7005, d, segments=64)
     m256 = window_geometry(b7005, d, segments=256)
-    # brief's bound 0.5 %; equal-area polygons give ~1e-7, so hold 1e-5
+    # mesh convergence, 64 against 256 segments: equal-area polygons give ~1e-7, so hold 1e-5
     assert abs(m64.mass / m256.mass - 1) < 1e-5
     assert abs(m64.inertia[2, 2] / m256.inertia[2, 2] - 1) < 1e-5
     v, f = window_mesh(b7005, d, segments=64)
@@ -214,7 +214,7 @@ def test_refinement_and_independent_integrator(b7005):
 
 
 def test_solid_is_built_once_per_design(b7005):
-    # speed belongs to the benchmark suite (brief: no timed unit tests); what is tested here is
+    # speed belongs to the benchmark suite (`cage-env bench`), not to a unit test; what is tested here is
     # that a repeated design reuses its CSG solid and a feasibility check builds none
     from cage_env.geometry.window import _solid_properties
     d = WindowDesign("circle-rectangle", pocket_clearance=0.111)     # clearance no other test uses
@@ -282,3 +282,26 @@ def test_stl_export_is_watertight_with_the_solid_volume(b7005, tmp_path):
     geo = window_geometry(b7005, design)
     # trimesh's volume of the exported file against the solid's (0.1 %: an STL stores float32)
     assert m.volume * 1e-9 == pytest.approx(geo.volume, rel=1e-3)
+
+
+def test_one_feasibility_serves_the_environment_the_search_and_the_surrogate():
+    """`window_feasibility` decides; the environment, the search space and the surrogate's
+    table give its verdict, and a second ask is the memoised object."""
+    from cage_env.envs.cage_design import CageDesignEnv
+    from cage_env.geometry.window import window_feasibility
+    from studies.search.space import WindowSpace
+    from surrogate.families import window_layout_table
+    b = load_bearing("7005C")
+    env = CageDesignEnv(backend="sim", duration=0.003)
+    space = WindowSpace(b, "periodic")
+    for layout in ("C" * 14, "D" * 14, "CRCRCRCRCRCRCD"):
+        d = WindowDesign(layout, 0.15, 0.3)
+        f = window_feasibility(b, d)
+        assert window_feasibility(b, WindowDesign(layout, 0.15, 0.3)) is f
+        assert env.feasibility(d) == (f.feasible, f.reason)
+        s = space.check(d)
+        assert (s.feasible, s.reason, s.violation) == (f.feasible, f.reason, f.violation)
+        t = window_layout_table([layout], [0.15], [0.3], b)
+        assert (bool(t["feasible"][0]), t["reason"][0]) == (f.feasible, f.reason)
+        assert (f.violation > 0) == (not f.feasible)
+    assert not window_feasibility(b, WindowDesign("D" * 14, 0.15, 0.3)).feasible

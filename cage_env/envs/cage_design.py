@@ -4,7 +4,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..catalogue import load_bearing
-from ..errors import InputError
 from ..inputs import WINDOW_GUIDE_CLEARANCE, WINDOW_POCKET_CLEARANCE, WindowDesign
 from .common import CageEnvBase, from_unit, to_unit
 
@@ -80,10 +79,10 @@ class CageDesignEnv(CageEnvBase):
 
     ## Starting State
 
-    The condition is drawn at reset: Fa uniform in 10–100 N, Fr uniform in 0–200 N, speed
-    log-uniform in 1000–10 000 r/min, rejecting samples near the six reference load cases
-    (Fa/Fr = 30/0, 30/30, 30/60, 50/0, 50/50, 50/100 N at 3000 r/min; within ±4.5 N, ±10 N and
-    ±12 % speed), which are held out for testing. `reset(options={"fa": .., "fr": .., "rpm": ..})`
+    The condition is drawn at reset from the window family record (`cage_env.families.WINDOW`):
+    Fa and Fr uniform and the speed log-uniform in its `condition_ranges`, rejecting samples near
+    its `reference_conditions` (`cage_env.families.near_reference`), which are held out for
+    testing. `reset(options={"fa": .., "fr": .., "rpm": ..})`
     fixes it (reference conditions included).
 
     ## Episode End
@@ -108,9 +107,8 @@ class CageDesignEnv(CageEnvBase):
     ```
 
     `backend`: "sim" (the simulator with `duration`, `settle` in s and seed `sim_seed`; None is
-    the run-length rule of `cage_env.families`, in cage revolutions at each condition: by
-    default 10 of settle and 30 evaluated, 1.9 s at 3000 r/min and 5.6 s at 1000 r/min; a
-    shorter `duration` scales the settle down with it, one that is too short for the slowest
+    the run-length rule of `cage_env.families` (`run_budget`), in cage revolutions at each
+    condition (`cage-env simulate --json` reports the duration it gives at one); a shorter `duration` scales the settle down with it, one that is too short for the slowest
     speed of the range is refused at construction; results cached by design and condition in
     a process-wide LRU, `cache_size` for a private one, 0 for none), "surrogate" (the shipped
     reference model of the family, or the one at `model_path`; milliseconds per step), any
@@ -188,7 +186,9 @@ class CageDesignEnv(CageEnvBase):
 
     # ---- feasibility and objectives
     def feasibility(self, design: WindowDesign) -> tuple[bool, str]:
-        return _window_feasibility(self.bearing, design)
+        from ..geometry.window import window_feasibility
+        f = window_feasibility(self.bearing, design)
+        return f.feasible, f.reason
 
     def _orbit_limit_mm(self, design: WindowDesign) -> float:
         return 0.5 * design.guide_clearance      # the cage centre can move by the radial clearance
@@ -196,7 +196,8 @@ class CageDesignEnv(CageEnvBase):
     # ---- drawing
     def _draw_design(self, ax, design: WindowDesign, feasible: bool) -> None:
         from matplotlib.patches import Circle, Polygon
-        geo = _window_geo(self.bearing, design)
+        from ..geometry.window import window_feasibility
+        geo = window_feasibility(self.bearing, design).geometry
         Dm = self.bearing.Dm * 1e3
         Dp = self.bearing.Dw * 1e3 + 2.0 * design.pocket_clearance
         R = 0.5 * Dm
@@ -233,30 +234,3 @@ class CageDesignEnv(CageEnvBase):
         ax.set_title(f"{design.layout}\nCp {design.pocket_clearance:.3f} mm, guide {design.guide_clearance:.3f} mm"
                      f" ({state})", fontsize=8, color="black" if feasible else "red")
 
-
-_GEO_CACHE: dict = {}
-_GEO_CACHE_MAX = 4096
-
-
-def _window_geo(bearing, design: WindowDesign):
-    """`window_geometry(check=False)` of a design, memoised per (bearing, design); None when the
-    geometry itself refuses the design (the message is then in `_window_feasibility`)."""
-    key = (bearing.name, design)
-    if key not in _GEO_CACHE:
-        from ..geometry.window import window_geometry
-        try:
-            val = window_geometry(bearing, design, check=False, mass_properties=False)
-        except InputError as exc:
-            val = exc
-        if len(_GEO_CACHE) >= _GEO_CACHE_MAX:
-            _GEO_CACHE.pop(next(iter(_GEO_CACHE)))
-        _GEO_CACHE[key] = val
-    val = _GEO_CACHE[key]
-    return None if isinstance(val, InputError) else val
-
-
-def _window_feasibility(bearing, design: WindowDesign) -> tuple[bool, str]:
-    geo = _window_geo(bearing, design)
-    if geo is None:
-        return False, str(_GEO_CACHE[(bearing.name, design)])
-    return bool(geo.feasible), geo.reason
