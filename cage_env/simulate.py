@@ -285,6 +285,7 @@ def _meta(model, duration, settle, work, wall, jit_s, build_s, seed) -> dict:
         "omega_th_rpm": model.omega_th * 60.0 / (2.0 * math.pi),
         "contact_angle_th_deg": math.degrees(model.extra["alpha_th"]),
         "inputs": inputs,
+        **({"strength": model.extra["strength"].provenance()} if "strength" in model.extra else {}),
     }
 
 

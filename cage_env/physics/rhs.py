@@ -303,7 +303,7 @@ def strip_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
 def patch_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes of an n × n grid inside the unit ellipse and their share of the load.
 
-    Hertz pressure ∝ √(1 − x² − y²) (the brief's formula without the root does
+    Hertz pressure ∝ √(1 − x² − y²) (the pressure without the root does
     not integrate to the load); cells whose centre lies outside are dropped and
     the shares renormalised so the nodes carry exactly F.
     """

@@ -717,7 +717,8 @@ def surrogate_predictions(cfg):
 
 
 def _dataset_rate(workers, specs):
-    from surrogate.dataset.runner import make_executor, run_all
+    from cage_env.workers import make_executor
+    from surrogate.dataset.runner import run_all
     tiny = [dict(s, run_id=f"warm-{i}", duration=0.003, settle=0.001) for i, s in enumerate(specs[:2 * workers])]
     rows = []
     with make_executor(workers) as (ex, slots, _):

@@ -9,6 +9,8 @@ import numpy as np
 
 from studies.reproduce import runner
 
+runner.register_case_module("validation", __name__)
+
 BEARINGS = {"window": "7005C", "crown": "6207"}
 
 
