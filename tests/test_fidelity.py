@@ -96,6 +96,7 @@ def test_summary_names_the_cheapest_rung_that_meets_on_the_confirm_set():
         r["inputs"]["tag"][0] = "confirm"
     s = F.summary(F.analyse_fidelity(recs))
     assert s["screen"] == "candidate" and s["rungs"]["candidate"]["confirm"]["meets"]
+    assert s["rungs"]["candidate"]["confirm"]["objectives"]["wear"]["rho_rel"] == pytest.approx(1.0)
     assert math.isclose(s["rungs"]["candidate"]["speedup"]["median"], 5.0)
 
 

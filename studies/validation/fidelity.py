@@ -256,28 +256,45 @@ def analyse_fidelity(recs):
     return out
 
 
+KEEP = ("rho_rel", "rho_rel_ci90", "rho_ref_seed", "signal", "bias", "bias_seed_std", "bias_design_std", "rms",
+        "bias_ok")
+
+
+def _objectives(block: dict) -> dict:
+    return {o: {k: v[k] for k in KEEP if k in v} for o, v in block.items()}
+
+
 def summary(analysis: dict) -> dict:
-    """The committed form: per rung, the cost, the choose and the confirm figures, and the screen
-    rung (the cheapest that meets the bounds on the confirm set at the reference condition)."""
+    """The committed form (docs/validation/fidelity_{family}.json): per rung its CPU cost and
+    speedup (from the confirm stage where it ran, else the choose stage, else the pilot), the
+    choose figures per objective, the confirm figures (per objective, the Pareto recovery, the
+    off-reference conditions' objectives) and whether it meets the bounds; and the screen rung,
+    the cheapest (by median speedup) that meets them on the confirm set, else ``reference``."""
+    from cage_env.simulate import PHYSICS_VERSION
     st = analysis.get("stages", {})
     rungs = {}
-    for key, block in st.items():
-        stage, where = key.split("/")
-        for name, row in block.items():
-            r = rungs.setdefault(name, {})
-            if stage in ("choose", "confirm") and where == "ref":
-                r.setdefault("cpu_s", row["cpu_s"])
-                r.setdefault("speedup", row["speedup"])
-                target = r.setdefault(stage, {})
-                target["objectives"] = row["objectives"]
-                for k in ("hv_ratio", "front_precision", "front_recall", "meets"):
-                    if k in row:
-                        target[k] = row[k]
-            elif stage == "confirm":
-                r.setdefault("confirm", {}).setdefault("off_reference", {})[where] = row["objectives"]
-            elif stage == "pilot":
-                r["pilot"] = {"cpu_s": row["cpu_s"], "speedup": row["speedup"],
-                              "objectives": row["objectives"]}
+    for stage in ("pilot", "choose", "confirm"):
+        for key, block in st.items():
+            stg, where = key.split("/")
+            if stg != stage:
+                continue
+            for name, row in block.items():
+                r = rungs.setdefault(name, {})
+                if where == "ref":
+                    r["cpu_s"], r["speedup"], r["cost_from"] = row["cpu_s"], row["speedup"], stage
+                if stage == "pilot":
+                    r["pilot"] = {"n": row["n"], "objectives": _objectives(row["objectives"])}
+                elif stage == "choose" and where == "ref":
+                    r["choose"] = dict(_objectives(row["objectives"]), n=row["n"],
+                                       **{k: row[k] for k in ("hv_ratio", "front_precision", "front_recall", "meets")
+                                          if k in row})
+                elif stage == "confirm" and where == "ref":
+                    c = r.setdefault("confirm", {})
+                    c.update({"n": row["n"], "objectives": _objectives(row["objectives"]),
+                              **{k: row[k] for k in ("hv_ratio", "front_precision", "front_recall", "meets")
+                                 if k in row}})
+                elif stage == "confirm":
+                    r.setdefault("confirm", {}).setdefault("off_reference", {})[where] = _objectives(row["objectives"])
     ok = [(v["speedup"]["median"], k) for k, v in rungs.items() if v.get("confirm", {}).get("meets")]
-    screen = max(ok)[1] if ok else "reference"
-    return {"family": analysis.get("family"), "screen": screen, "rungs": rungs}
+    return {"family": analysis.get("family"), "physics_version": PHYSICS_VERSION,
+            "screen": max(ok)[1] if ok else "reference", "rungs": rungs}
