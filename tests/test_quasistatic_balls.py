@@ -90,3 +90,34 @@ def test_a_quasistatic_run_is_bit_identical():
     assert a.ok and b.ok
     assert a.metrics == b.metrics
     assert np.array_equal(a.series["y_final"], b.series["y_final"])
+
+
+def test_energy_bookkeeping():
+    """Drive work − dissipated energy = change of mechanical energy, to the integration error of
+    the two integrated powers (1e-3 of the drive work, as for the full model): moving each
+    solved ball onto its equilibrium between steps neither makes nor loses energy."""
+    from cage_env.inputs import WindowDesign
+    from cage_env.model import build_model
+    from cage_env.physics import layout as L
+    from cage_env.physics.energy import total_energy
+    cond = Condition(50, 100, 3000)
+    r = simulate(B, "circle", cond, duration=0.02, settle=0.01, physics=QS)
+    assert r.ok, r.reason
+    m = build_model(B, WindowDesign("circle"), cond, physics=QS)
+    y0, y1 = r.series["y0"], r.series["y_final"]
+    E = L.energy_base(m.Z)
+    de = total_energy(y1, m.P, m.I, m.shapes, m.pk, m.rball) - total_energy(y0, m.P, m.I, m.shapes, m.pk, m.rball)
+    w_drive, w_loss = y1[E] - y0[E], y1[E + 1] - y0[E + 1]
+    assert w_drive > 0 and w_loss > 0
+    assert abs(w_drive - w_loss - de) < 1e-3 * w_drive
+
+
+@pytest.mark.slow
+def test_symmetry_axial_load_centres_the_orbit():
+    """Pure axial load, gravity off: the orbit's mean centre within 10 % of the whirl radius of
+    the axis, as for the full model."""
+    r = simulate(B, "circle", Condition(50, 0, 3000), duration=0.3, settle=0.15, gravity=False, physics=QS)
+    assert r.ok, r.reason
+    s = r.series
+    centre = s["cage_centre_xy"][s["t"] >= 0.15].mean(axis=0) * 1e3
+    assert np.hypot(*centre) < 0.1 * r.metrics["whirl_radius_mm"]
