@@ -147,7 +147,9 @@ CROWNS = ["R=5.8,H=2.3,L=2.2,Rz=7.5", "R=5,H=1.5,L=2,Rz=7", "R=6,H=2.5,L=3,Rz=9"
 BEARINGS = ["7005C", "6207", "7005c", "7005X", "", "{S}/adir", "{S}/afile", "/nonexistent/b.toml",
             str(EXAMPLE_TOML), "{S}/missing.toml"]
 PHYSICS = ["rolling_resistance=off", "traction=gupta", "v1", "v1,traction=gupta", "bogus=1", "traction=",
-           "traction=gupta,traction=aihara", "=", ",", "imbalance=on", "waviness=maybe"]
+           "traction=gupta,traction=aihara", "=", ",", "imbalance=on", "waviness=maybe", "ball_model=quasistatic",
+           "ball_model=static"]
+FIDELITIES = ["reference", "screen", "qs_rtol1e-4_s10w5", "s5w5", "main0.3s", "rtol1e-4", "REFERENCE", "qs"]
 OFFSETS = ["0.5", "0.5,30", "0", "1", "1.5", "-0.5", "nan", "0.5,nan", "a,b", "0.5,30,1", ",", "0.5,1e999"]
 
 
@@ -260,6 +262,7 @@ def cmd_simulate(draw):
     a.opt("--initial-offset", text(OFFSETS), 0.2)
     a.opt("--initial-whirl", number([0, 0.5, 1.0], -10, 10), 0.15)
     a.opt("--physics", text(PHYSICS), 0.2)
+    a.opt("--fidelity", text(FIDELITIES), 0.2)
     a.opt("--save", st.sampled_from(OUT_PATHS), 0.05)
     a.switch("--json", 0.7)
     return a.argv()
@@ -346,6 +349,11 @@ def cmd_search(draw):
         a.flags.setdefault("--duration", str(CAP_DURATION))
     a.opt("--settle", number([0, 0.001], 0, 0.005), 0.15)
     a.opt("--sim-seed", number([0, 3], 0, 2 ** 32 - 1, integer=True), 0.15)
+    a.opt("--fidelity", text(FIDELITIES), 0.2)
+    # a valid --check simulates K designs at the reference fidelity (a full run each): only 0 and
+    # out-of-range counts are drawn
+    a.opt("--check", number([0], 0, 50, integer=True), 0.15)
+    a.cap("--check", cap_int(0, 50))
     a.opt("--study", text(["s", "my study", "fa50"]), 0.4)
     a.opt("--storage", st.sampled_from(["{S}/s.journal", "{S}/s.journal", "{S}/afile", "{S}/adir", "",
                                         "/proc/cage-env-fuzz.journal", "{S}/new/s.journal",
