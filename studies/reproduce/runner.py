@@ -108,7 +108,8 @@ def is_finished(out, spec: dict, retry_failed: bool = False) -> bool:
     if rec is None or rec.get("status") not in FINISHED or rec.get("settings") != settings_of(spec):
         return False
     if rec["status"] == "ok":
-        return (cases_dir(out) / f"{spec['case_id']}.npz").exists()
+        # a case whose study keeps no series (spec "series": False) is its record alone
+        return spec.get("series") is False or (cases_dir(out) / f"{spec['case_id']}.npz").exists()
     return not retry_failed
 
 
@@ -129,7 +130,8 @@ def run_case(spec: dict) -> dict:
     except SimulationError as exc:
         record.update(status="failed", reason=f"{exc.kind}: {exc.reason}"[:500])
     record["wall_s"] = time.perf_counter() - t0
-    write_record(spec["out"], record, series if record["status"] == "ok" else None)
+    keep = record["status"] == "ok" and spec.get("series") is not False
+    write_record(spec["out"], record, series if keep else None)
     return record
 
 

@@ -58,10 +58,11 @@ def _cond_tag(cond: dict) -> str:
 def _case(family, out, stage, rung, i, design, seed, cond=None):
     cond = cond or {}
     where = _cond_tag(cond) if cond else "ref"
-    return _spec(family, f"fid_{stage}_{where}_d{i:02d}_s{seed}_{rung.name}", out,
-                 settle_revs=rung.run_length.settle_revs, window_revs=rung.run_length.window_revs, seed=seed,
-                 design=design, rtol=rung.rtol, physics=rung.physics or None, fidelity=rung.name,
-                 tag=(stage, where, i, rung.name), **cond)
+    # the records alone (a few kB each, no series): the study can be committed and resumed from them
+    return dict(_spec(family, f"fid_{stage}_{where}_d{i:02d}_s{seed}_{rung.name}", out,
+                      settle_revs=rung.run_length.settle_revs, window_revs=rung.run_length.window_revs, seed=seed,
+                      design=design, rtol=rung.rtol, physics=rung.physics or None, fidelity=rung.name,
+                      tag=(stage, where, i, rung.name), **cond), series=False)
 
 
 def plan_fidelity(out, family, stage: str = "pilot", rungs=None):
