@@ -257,7 +257,8 @@ def analyse_fidelity(recs):
     return out
 
 
-KEEP = ("rho_rel", "rho_rel_ci90", "rho_ref_seed", "signal", "bias", "bias_seed_std", "bias_design_std", "rms",
+KEEP = ("rho_rel", "rho_rel_ci90", "rho_ref_seed", "signal", "spearman_same_seed", "bias", "bias_seed_std",
+        "bias_design_std", "rms",
         "bias_ok")
 
 
@@ -299,3 +300,28 @@ def summary(analysis: dict) -> dict:
     ok = [(v["speedup"]["median"], k) for k, v in rungs.items() if v.get("confirm", {}).get("meets")]
     return {"family": analysis.get("family"), "physics_version": PHYSICS_VERSION,
             "screen": max(ok)[1] if ok else "reference", "rungs": rungs}
+
+
+def markdown_table(summ: dict, stage: str = "choose") -> str:
+    """The rungs of a summary as a Markdown table: cost, and per objective ρ_rel (Spearman at the
+    same seed on the pilot) and bias over the design std, for one stage."""
+    names = ("whirl", "stress", "accel", "wear")
+    head = ("| rung | n | CPU s (median) | speedup (median / slowest) | "
+            + " | ".join(f"{o}: ρ_rel, bias/design std" for o in names) + " | meets |")
+    lines = [head, "|" + "---|" * (5 + len(names))]
+    rows = []
+    for name, r in summ["rungs"].items():
+        block = r.get(stage)
+        if not block:
+            continue
+        objs = block.get("objectives", block)
+        cells = []
+        for o in names:
+            x = objs.get(o, {})
+            rho = x.get("rho_rel", x.get("spearman_same_seed"))
+            cells.append(f"{rho:.2f}, {x.get('bias_design_std', float('nan')):+.2f}" if rho is not None else "–")
+        meets = block.get("meets")
+        rows.append((r["speedup"]["median"], f"| {name} | {block.get('n', '')} | {r['cpu_s']['median']:.1f} | "
+                     f"{r['speedup']['median']:.1f} / {r['speedup']['slowest']:.1f} | " + " | ".join(cells)
+                     + f" | {'' if meets is None else ('yes' if meets else 'no')} |"))
+    return "\n".join([*lines[:2], *(t for _, t in sorted(rows))])
