@@ -417,3 +417,8 @@ def pocket_contact(P, I, pxg, pyg, pwg, j, shape, rb, vimp, aux, cst, frame, bal
             loss += pr[11]
     aux[j, L.AUX_F] = ftot
     return fbx, fby, fbz, mbx, mby, mbz, fcx, fcy, fcz, mcx, mcy, mcz, loss
+
+
+#: the same kernel as a call, for the rare second evaluation of a pocket (a quasi-static ball
+#: without equilibrium): a second inlined copy would double the right-hand side's code
+pocket_contact_call = nb.njit(cache=True, fastmath=FASTMATH)(pocket_contact.py_func)

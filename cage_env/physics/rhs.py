@@ -23,7 +23,7 @@ import numpy as np
 from . import FASTMATH
 from . import layout as L
 from .land import land_contact
-from .pocket import pocket_contact, pocket_frame
+from .pocket import pocket_contact, pocket_contact_call, pocket_frame
 from .race import ball_equilibrium, race_contact
 
 
@@ -142,29 +142,36 @@ def rhs(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, dydt, aux,
         mby = 0.0
         mbz = 0.0
         r_gi, r_go, vr_gi, vr_go, vr_gi_ring = groove_waviness(P, t, bx, by, vbx, vby)
-        qs = False
-        if P[L.BALL_QS] > 0.0:
-            # quasi-static ball: it moves on its orbit only; its radial and axial position follows
-            # from its force balance with the pocket force where it is (the state's position is
-            # the last accepted equilibrium, the warm start)
+        # pocket j, first: a quasi-static ball's balance needs its force. A quasi-static ball moves
+        # on its orbit only (its pocket sees the orbital velocity); its radial and axial position
+        # follows from the balance (the state's position, the last accepted equilibrium, starts it)
+        qs_mode = P[L.BALL_QS] > 0.0
+        frame = pocket_frame(pk, j, cth, sth, t00, t01, t02, t10, t11, t12, t20, t21, t22, ccx, ccy, ccz,
+                             P[L.GC_X], P[L.GC_Y])
+        cage = (ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz)
+        ball = (bx, by, bz, vbx, vby, vbz, wbx, wby, wbz)
+        if qs_mode:
             rho = math.sqrt(bx * bx + by * by)
             erx = bx / rho
             ery = by / rho
             v_th = -vbx * ery + vby * erx
-            p = pocket_contact(P, I, pxg, pyg, pwg, j, shapes[j], rb, vimp, aux, cst,
-                               pocket_frame(pk, j, cth, sth, t00, t01, t02, t10, t11, t12, t20, t21, t22,
-                                            ccx, ccy, ccz, P[L.GC_X], P[L.GC_Y]),
-                               (bx, by, bz, -v_th * ery, v_th * erx, 0.0, wbx, wby, wbz),
-                               (ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz))
+            ball = (bx, by, bz, -v_th * ery, v_th * erx, 0.0, wbx, wby, wbz)
+        p = pocket_contact(P, I, pxg, pyg, pwg, j, shapes[j], rb, vimp, aux, cst, frame, ball, cage)
+        qs = False
+        if qs_mode:
             cf = mb * v_th * v_th / rho
             qs, ex_, ey_, ez_, _ = ball_equilibrium(P, rb, bx, by, bz, fbx + p[0] + cf * erx, fby + p[1] + cf * ery,
                                                     fbz + p[2], irx, iry, irz, r_gi, r_go)
             if qs:
                 bx, by, bz = ex_, ey_, ez_
                 vbx, vby, vbz = -v_th * ery, v_th * erx, 0.0
-        aux[j, L.AUX_QS] = 1.0 if qs else 0.0
-        aux[j, L.AUX_QS_RHO] = math.sqrt(bx * bx + by * by) if qs else 0.0
-        aux[j, L.AUX_QS_Z] = bz if qs else 0.0
+            else:       # no equilibrium: a dynamic ball, in its pocket too
+                p = pocket_contact_call(P, I, pxg, pyg, pwg, j, shapes[j], rb, vimp, aux, cst, frame,
+                                        (bx, by, bz, vbx, vby, vbz, wbx, wby, wbz), cage)
+        if qs_mode:
+            aux[j, L.AUX_QS] = 1.0 if qs else 0.0
+            aux[j, L.AUX_QS_RHO] = math.sqrt(bx * bx + by * by) if qs else 0.0
+            aux[j, L.AUX_QS_Z] = bz if qs else 0.0
         # inner race (turns at wi about its own axis, translates with the ring)
         r = race_contact(P, I, sxi, swt, rb, bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
                          irx, iry, irz, ivx, ivy, ivz, wi, r_gi, vr_gi, P[L.FI], P[L.RD_I], True, vimp[j])
@@ -199,13 +206,6 @@ def rhs(t, y, P, I, shapes, pk, rball, sxi, swt, pxg, pyg, pwg, vimp, dydt, aux,
         aux[j, L.AUX_QO] = r[6]
         aux[j, L.AUX_AO] = math.atan2(r[10], r[9]) if r[6] > 0.0 else 0.0
         pl_j += r[12]
-        # pocket j (a quasi-static ball's, already at its warm start)
-        if not qs:
-            frame = pocket_frame(pk, j, cth, sth, t00, t01, t02, t10, t11, t12, t20, t21, t22, ccx, ccy, ccz,
-                                 P[L.GC_X], P[L.GC_Y])
-            p = pocket_contact(P, I, pxg, pyg, pwg, j, shapes[j], rb, vimp, aux, cst, frame,
-                               (bx, by, bz, vbx, vby, vbz, wbx, wby, wbz),
-                               (ccx, ccy, ccz, cvx, cvy, cvz, wcx, wcy, wcz))
         fbx += p[0]
         fby += p[1]
         fbz += p[2]
