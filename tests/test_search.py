@@ -300,20 +300,25 @@ def test_postgresql_storage_two_processes_on_one_study(tmp_path, postgres_url):
 def test_main_preset_is_the_documented_job():
     from cage_env.cli import build_parser
     from cage_env.families import revolutions_to_seconds, run_budget
-    from studies.search.cli import MAIN_REVOLUTIONS, MAIN_TRIALS, config_from_args
+    from cage_env.fidelity import LADDER
+    from studies.search.cli import MAIN_FIDELITY, MAIN_TRIALS, config_from_args
     args = build_parser().parse_args(["search", "--main"])
     cfg = config_from_args(args)
     assert (cfg.bearing, cfg.family, cfg.fa, cfg.fr, cfg.rpm) == ("7005C", "window", 50.0, 100.0, 3000.0)
-    # the job's budget of 0.3-s runs at 3000 r/min, as cage revolutions; the settle by the run-length rule
-    assert cfg.duration == pytest.approx(revolutions_to_seconds("7005C", 3000.0, MAIN_REVOLUTIONS))
-    assert cfg.duration == pytest.approx(0.3, rel=0.01)
-    assert cfg.settle == pytest.approx(run_budget("7005C", 3000.0, cfg.duration).settle_s)
+    # the main job's fidelity sets its run length: 10 cage revolutions of settle, 5 evaluated
+    rung = LADDER[MAIN_FIDELITY]
+    assert cfg.fidelity == MAIN_FIDELITY
+    assert cfg.duration == pytest.approx(revolutions_to_seconds("7005C", 3000.0, rung.run_length.run_revs))
+    assert cfg.settle == pytest.approx(revolutions_to_seconds("7005C", 3000.0, rung.run_length.settle_revs))
     assert (cfg.layout_space, cfg.backend, cfg.sampler) == ("periodic", "sim", "tpe")
     assert (args.workers, args.trials, args.out, cfg.storage) == (2, MAIN_TRIALS, "runs/main", "runs/main.journal")
     args = build_parser().parse_args(["search", "--main", "--trials", "5", "--duration", "0.05"])
     cfg = config_from_args(args)
     assert args.trials == 5 and cfg.duration == 0.05
-    assert cfg.settle == pytest.approx(run_budget("7005C", 3000.0, 0.05).settle_s)
+    assert cfg.settle == pytest.approx(run_budget("7005C", 3000.0, 0.05, rule=rung.run_length).settle_s)
+    # any other search is on the screen fidelity by default
+    cfg = config_from_args(build_parser().parse_args(["search", "--fa", "50", "--fr", "100", "--rpm", "3000"]))
+    assert cfg.fidelity == "screen"
 
 
 def test_the_backends_are_the_installed_evaluators_and_assisted(monkeypatch):

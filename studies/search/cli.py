@@ -7,11 +7,12 @@
         [--layout-space presets|periodic|free] [--workers K] [--seed S] [--bearing B]
 
 ``--main`` is the README's main job (`MAIN`): the 7005C window cage at
-Fa/Fr = 50/100 N, 3000 r/min, periodic layout space, runs of `MAIN_REVOLUTIONS` cage
-revolutions (0.30 s at 3000 r/min, the job's budget: shorter than the default run of the
-run-length rule, so the settle is scaled down with it), 2 workers, `MAIN_TRIALS` trials,
-study ``main`` in ``runs/main.journal``, plots in ``runs/main/``; any flag given explicitly
-overrides its value. Without ``--duration`` a run follows the run-length rule of the family
+Fa/Fr = 50/100 N, 3000 r/min, periodic layout space, runs at the fidelity `MAIN_FIDELITY`
+(10 cage revolutions of settle, 5 evaluated: the fidelity study's window rung that ranks designs
+as the reference does, at a quarter of its cost, docs/VALIDATION.md section 6), 2 workers,
+`MAIN_TRIALS` trials, study ``main`` in ``runs/main.journal``, plots in ``runs/main/``, and
+then the 6 front designs with the largest hypervolume contribution simulated again at the
+reference fidelity (``--check``); any flag given explicitly overrides its value. Without ``--duration`` a run follows the run-length rule of the family
 record (`cage_env.families`); with ``--backend surrogate`` the run length is the one of the
 model's training data (its model.json), and ``--duration``/``--settle`` are refused.
 ``--trials N`` is N new trials of this command; a rerun on the same study resumes it and adds
@@ -22,11 +23,15 @@ from __future__ import annotations
 import re
 import sys
 
-MAIN_TRIALS = 80
-#: Run length of the main job in cage revolutions: its budget of 0.3 s runs at 3000 r/min.
-MAIN_REVOLUTIONS = 6.4
+MAIN_TRIALS = 60
+#: Fidelity of the main job's runs. Not ``screen``: on the window family no rung has met the
+#: fidelity study's bias bound yet (this one's whirl radius and peak stress read about a quarter
+#: of a design std low over its shorter window), but it ranks designs as the reference does
+#: (rank agreement 0.96-1.0), which is what a search needs; ``--check`` measures the front at
+#: the reference fidelity. The former 0.30-s runs read the level 18 dB high (its start-up).
+MAIN_FIDELITY = "s10w5"
 MAIN = {"family": "window", "bearing": "7005C", "fa": 50.0, "fr": 100.0, "rpm": 3000.0,
-        "layout_space": "periodic", "workers": 2, "trials": MAIN_TRIALS,
+        "layout_space": "periodic", "workers": 2, "trials": MAIN_TRIALS, "fidelity": MAIN_FIDELITY,
         "study": "main", "storage": "runs/main.journal", "out": "runs/main", "sampler": "tpe"}
 DEFAULT_TRIALS = 20
 
@@ -37,8 +42,8 @@ def register(sub) -> None:
                                    "infeasible designs are constraint violations, failed runs FAIL trials.")
     s.add_argument("--main", action="store_true",
                    help=f"the README's main job: 7005C window cage, Fa/Fr 50/100 N, 3000 r/min, periodic layouts, "
-                        f"runs of {MAIN_REVOLUTIONS:g} cage revolutions (0.3 s), 2 workers, {MAIN_TRIALS} trials, "
-                        f"study 'main', plots in runs/main")
+                        f"runs at fidelity {MAIN_FIDELITY}, 2 workers, {MAIN_TRIALS} trials, study 'main', plots in "
+                        f"runs/main, then 6 front designs checked at the reference fidelity")
     s.add_argument("--family", choices=("window", "crown"), default=None,
                    help="cage family (default: the bearing's cage)")
     s.add_argument("--bearing", default=None, help="catalogue name or .toml path (default 7005C for window, 6207 for crown)")
@@ -52,7 +57,7 @@ def register(sub) -> None:
                    help="sim: the simulator; another name: an installed evaluator (group cage_env.evaluators; "
                         "surrogate: a trained surrogate model, --model); assisted: the surrogate-assisted loop")
     s.add_argument("--model", default=None, help="trained surrogate model (surrogate and assisted backends)")
-    s.add_argument("--fidelity", default="screen", metavar="NAME",
+    s.add_argument("--fidelity", default=None, metavar="NAME",
                    help="the simulator's fidelity (sim and assisted backends): screen (default: the cheapest the "
                         "fidelity study accepted), reference, or a rung of the fidelity ladder; --duration "
                         "overrides its run length")
@@ -90,9 +95,6 @@ def _fill_main(args) -> None:
     for k, v in MAIN.items():
         if getattr(args, k, None) is None:
             setattr(args, k, v)
-    if args.duration is None and args.backend != "surrogate":
-        from cage_env.families import revolutions_to_seconds
-        args.duration = revolutions_to_seconds(args.bearing, args.rpm, MAIN_REVOLUTIONS)
 
 
 def default_study_name(cfg) -> str:
@@ -155,7 +157,7 @@ def config_from_args(args):
                        sampler=args.sampler or "tpe", seed=args.seed, backend=args.backend, model=args.model,
                        duration=args.duration, settle=args.settle, sim_seed=args.sim_seed, population=args.population,
                        wall_limit_s=args.wall_limit, heartbeat_s=args.heartbeat, grace_s=args.grace,
-                       fidelity=args.fidelity)
+                       fidelity=args.fidelity or "screen")
     cfg.validate()
     from cage_env.cli import say_note
     say_note(getattr(cfg, "run_length_note", ""))
