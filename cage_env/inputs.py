@@ -25,6 +25,21 @@ MAX_LOAD_N = 1.0e5
 MAX_RPM = 1.0e5
 
 
+#: Relative tolerance of a design bound: a value converted to SI and back (mm → m → mm, as a
+#: bearing file's crown_Rz_mm = 9.0 becomes 9.000000000000002) stays inside its own bound.
+BOUND_RTOL = 1e-9
+
+
+def check_dimension(field: str, value, lo: float, hi: float, unit: str = "mm") -> float:
+    """`check_number` on [lo, hi], where a value within `BOUND_RTOL` of a bound (relative to the
+    range's magnitude) is that bound: a unit round trip never moves a value across its own bound."""
+    tol = BOUND_RTOL * max(abs(lo), abs(hi), 1e-300)
+    v = check_number(field, value, lo - tol, hi + tol, unit)
+    if v < lo or v > hi:
+        return float(min(max(v, lo), hi))
+    return v
+
+
 @dataclass(frozen=True)
 class Condition:
     """Operating condition. fa, fr: axial and radial load on the inner ring (N);
@@ -55,11 +70,11 @@ class WindowDesign:
         if not isinstance(self.layout, str) or not self.layout:
             raise InputError("layout", "expected a preset name or a string of C, R, D")
         if self.pocket_clearance is not None:
-            object.__setattr__(self, "pocket_clearance", check_number(
-                "pocket_clearance", self.pocket_clearance, *WINDOW_POCKET_CLEARANCE, "mm"))
+            object.__setattr__(self, "pocket_clearance", check_dimension(
+                "pocket_clearance", self.pocket_clearance, *WINDOW_POCKET_CLEARANCE))
         if self.guide_clearance is not None:
-            object.__setattr__(self, "guide_clearance", check_number(
-                "guide_clearance", self.guide_clearance, *WINDOW_GUIDE_CLEARANCE, "mm"))
+            object.__setattr__(self, "guide_clearance", check_dimension(
+                "guide_clearance", self.guide_clearance, *WINDOW_GUIDE_CLEARANCE))
 
     family = "window"
 
@@ -77,10 +92,10 @@ class CrownDesign:
 
     def __post_init__(self):
         for k, (lo, hi) in CROWN_RANGES.items():
-            object.__setattr__(self, k, check_number(f"crown.{k}", getattr(self, k), lo, hi, "mm"))
+            object.__setattr__(self, k, check_dimension(f"crown.{k}", getattr(self, k), lo, hi))
         if self.pocket_clearance is not None:
-            object.__setattr__(self, "pocket_clearance", check_number(
-                "pocket_clearance", self.pocket_clearance, *CROWN_POCKET_CLEARANCE, "mm"))
+            object.__setattr__(self, "pocket_clearance", check_dimension(
+                "pocket_clearance", self.pocket_clearance, *CROWN_POCKET_CLEARANCE))
 
     family = "crown"
 
@@ -96,7 +111,7 @@ class CrownDesign:
                 raise InputError("crown", f"unknown parameter {k!r}; allowed R, H, L, Rz")
             if k in vals:
                 raise InputError("crown", f"{k} given twice; give each of R, H, L, Rz once (mm)")
-            vals[k] = check_number(f"crown.{k}", v, *CROWN_RANGES[k], "mm")
+            vals[k] = check_dimension(f"crown.{k}", v, *CROWN_RANGES[k])
         missing = [k for k in CROWN_RANGES if k not in vals]
         if missing:
             raise InputError("crown", f"missing {', '.join(missing)}; give R=..,H=..,L=..,Rz=.. (mm)")
@@ -217,20 +232,28 @@ class PhysicsOptions:
     def parse(cls, text: str | None) -> "PhysicsOptions":
         """From ``v1`` or ``key=value,...`` (on/off for switches); None or "" → the defaults.
         ``v1,key=value`` starts from the first model."""
-        if not text:
+        if text is None or text == "":
             return cls()
         base = {}
-        items = [t.strip() for t in str(text).split(",") if t.strip()]
-        if items and items[0] == "v1":
+        items = [t.strip() for t in str(text).split(",")]
+        if not any(items):
+            raise InputError("physics", f"{text!r} names no switch; give v1 or key=value,... (or leave --physics out)")
+        if "" in items:
+            raise InputError("physics", f"{text!r} has an empty item; give v1 or key=value separated by single commas")
+        if items[0] == "v1":
             base = asdict(cls.version1())
             items = items[1:]
         names = {f for f in cls.__dataclass_fields__}
+        seen = set()
         for it in items:
             if "=" not in it:
                 raise InputError("physics", f"expected key=value or v1, got {it!r}; keys: {', '.join(sorted(names))}")
             k, v = (x.strip() for x in it.split("=", 1))
             if k not in names:
                 raise InputError("physics", f"unknown key {k!r}; allowed {', '.join(sorted(names))}")
+            if k in seen:
+                raise InputError("physics", f"{k} given twice; give each key once")
+            seen.add(k)
             if k in cls.CHOICES:
                 base[k] = v
             elif v in ("on", "true", "1"):
@@ -240,6 +263,15 @@ class PhysicsOptions:
             else:
                 raise InputError(f"physics.{k}", f"expected on or off, got {v!r}")
         return cls(**base)
+
+    def version(self) -> str:
+        """The physics version a run with these switches records: "1" for exactly `version1()`,
+        else the simulator's current one (`cage_env.simulate.PHYSICS_VERSION`); the switches
+        that differ from the defaults are recorded beside it (`changes`)."""
+        if self == PhysicsOptions.version1():
+            return "1"
+        from .simulate import PHYSICS_VERSION
+        return PHYSICS_VERSION
 
     def changes(self) -> dict:
         """The switches that differ from the defaults (for the run's meta)."""

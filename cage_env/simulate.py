@@ -83,6 +83,31 @@ def _resolve(bearing, design, condition, fa, fr, rpm):
     return b, design, condition
 
 
+#: Bounds of the numerical keyword arguments of `simulate` (integers, inclusive).
+_INT_ARGS = {"n_strips": (1, 200), "n_patch": (1, 50), "max_steps": (1, 2**62)}
+
+
+def _check_arguments(wall_limit_s, h_max, max_steps, n_strips, n_patch, initial, physics, flags) -> None:
+    """Keyword arguments of `simulate` that are inputs, not physics: an InputError naming the one that is wrong."""
+    from numbers import Integral
+
+    from .errors import check_number
+    check_number("wall_limit_s", wall_limit_s, 0.0, None, "s", lo_open=True)
+    if h_max is not None:
+        check_number("h_max", h_max, 0.0, None, "s", lo_open=True)
+    for name, value in (("max_steps", max_steps), ("n_strips", n_strips), ("n_patch", n_patch)):
+        lo, hi = _INT_ARGS[name]
+        if value is not None and (isinstance(value, bool) or not isinstance(value, Integral) or not lo <= value <= hi):
+            raise InputError(name, f"expected an integer in [{lo}, {hi}] or None, got {value!r}")
+    for name, value in flags.items():
+        if not isinstance(value, (bool, np.bool_)):
+            raise InputError(name, f"expected True or False, got {value!r}")
+    if initial is not None and not isinstance(initial, InitialState):
+        raise InputError("initial", f"expected an InitialState, got {type(initial).__name__}")
+    if physics is not None and not isinstance(physics, PhysicsOptions):
+        raise InputError("physics", f"expected PhysicsOptions, got {type(physics).__name__}")
+
+
 def simulate(bearing="7005C", design=None, condition: Condition | None = None, *,
              fa=None, fr=None, rpm=None, duration: float | None = None, settle: float | None = None,
              seed: int = 0, rtol: float | None = None, progress: bool = False, wall_limit_s: float = 3600.0,
@@ -104,6 +129,8 @@ def simulate(bearing="7005C", design=None, condition: Condition | None = None, *
     ``screen`` or a rung of `cage_env.fidelity.LADDER`: its tolerance (unless rtol is given), its
     run-length rule (unless duration is given) and its physics switches (unless physics is given).
     """
+    _check_arguments(wall_limit_s, h_max, max_steps, n_strips, n_patch, initial, physics,
+                     {"progress": progress, "gravity": gravity, "friction": friction, "damping": damping})
     b, design, condition = _resolve(bearing, design, condition, fa, fr, rpm)
     fid_name, rung = resolve_fidelity(fidelity, family_of(b))
     given = {"duration": duration is not None, "settle": settle is not None, "rtol": rtol is not None,
@@ -136,6 +163,7 @@ def simulate(bearing="7005C", design=None, condition: Condition | None = None, *
                               physics=model.extra["physics"].changes())
     # what the fidelity set and what the caller overrode (the run length, the tolerance, the model)
     res.meta["fidelity"] = fid_name
+    res.meta["physics_version"] = model.extra["physics"].version()
     res.meta["rung"] = dict(rung.as_dict(), overridden=[k for k, v in given.items() if v])
     return res
 

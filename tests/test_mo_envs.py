@@ -37,7 +37,11 @@ def test_ids_registered_beside_the_scalar_ones():
     for scalar, mo_id in zip(ENV_IDS, MO_ENV_IDS):
         assert scalar in gym.registry and mo_id in gym.registry
         assert gym.spec(mo_id).version == gym.spec(scalar).version == 1
-        assert gym.spec(mo_id).disable_env_checker and not gym.spec(scalar).disable_env_checker
+        assert gym.spec(mo_id).disable_env_checker
+        # the scalar ids run the passive checker, as `CheckedEnv` (innermost, in place of the stock one)
+        from gymnasium.wrappers import PassiveEnvChecker
+        env = gym.make(scalar, backend="surrogate")
+        assert isinstance(env.env, PassiveEnvChecker) and env.spec.disable_env_checker is False
 
 
 def test_scalar_ids_unchanged():

@@ -30,9 +30,11 @@ from .mo import MOCageDesignEnv, MOCrownCageEnv, mo_id
 from ..families import CROWN, WINDOW
 
 ENV_IDS = (WINDOW.env_id, CROWN.env_id)
+# The classes in Gymnasium's passive checker, one that survives a refused reset (`checker`); the
+# specs disable the stock checker, which `CheckedEnv` replaces at the same place
 _ENTRY_POINTS = {
-    WINDOW.env_id: "cage_env.envs.cage_design:CageDesignEnv",
-    CROWN.env_id: "cage_env.envs.crown_cage:CrownCageEnv",
+    WINDOW.env_id: "cage_env.envs.checker:make_window",
+    CROWN.env_id: "cage_env.envs.checker:make_crown",
 }
 
 #: The MO-Gymnasium ids (vector reward), at the version of the scalar ids.
@@ -44,7 +46,7 @@ _MO_ENTRY_POINTS = {
 
 for _id, _entry in _ENTRY_POINTS.items():
     if _id not in registry:
-        register(id=_id, entry_point=_entry)
+        register(id=_id, entry_point=_entry, disable_env_checker=True)
 # Gymnasium's passive env checker expects a scalar reward (mo_gymnasium.make disables it too)
 for _id, _entry in _MO_ENTRY_POINTS.items():
     if _id not in registry:

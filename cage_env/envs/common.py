@@ -218,11 +218,10 @@ class CageEnvBase(gym.Env):
 
     # ---- Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        # options are checked first: a refused reset leaves the environment as it was
+        given = condition_from_options(self.family, options) if options else None
         super().reset(seed=seed)
-        if options:
-            self._condition = condition_from_options(self.family, options)
-        else:
-            self._condition = sample_condition(self.family, self.np_random)
+        self._condition = given if given is not None else sample_condition(self.family, self.np_random)
         self._t = 0
         self._design = self.initial_design
         info = {"condition": self._condition_info(), "design": self.design_info(self._design)}
