@@ -128,7 +128,6 @@ def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback
     from cage_env import __version__
-    from cage_env.simulate import PHYSICS_VERSION
     env_id = env_id_of(env)
     if algo not in ALGOS:
         raise InputError("algo", f"unknown {algo!r}; allowed {', '.join(ALGOS)}")
@@ -159,6 +158,7 @@ def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate
     finally:
         venv.close()
     wall = time.perf_counter() - t0
+    ident = policy_identity(FAMILY_OF[env_id], backend, model, duration, settle)
     from cage_env.owned import atomic_write
     tmp = out / f".tmp-{os.getpid()}-policy.zip"       # renamed into place once whole
     try:
@@ -169,11 +169,25 @@ def train(env: str, algo: str, timesteps: int, out, *, backend: str = "surrogate
     cfg = {"env_id": env_id, "family": FAMILY_OF[env_id], "algo": algo, "timesteps": int(timesteps),
            "seed": int(seed), "n_envs": int(n_envs), "vec": vec_used, "env_kwargs": kwargs,
            "hyperparameters": hp, "wall_s": wall, "steps_per_s": int(timesteps) / wall if wall > 0 else None,
-           "cage_env": __version__, "physics_version": PHYSICS_VERSION,
+           "cage_env": __version__, "physics_version": ident["physics_version"], "identity": ident,
            "stable_baselines3": _version("stable_baselines3"), "torch": torch.__version__,
            "model_path": None if model is None else str(model)}
     atomic_write(out / "config.json", json.dumps(cfg, indent=1))
     return cfg
+
+
+def policy_identity(family: str, backend: str, model=None, duration=None, settle=None) -> dict:
+    """The identity of the rewards a policy was trained on (`cage_env.identity`): a surrogate's
+    are its model's (so a policy of a version-1 surrogate records physics_version 1), the
+    simulator's those of its run settings."""
+    from cage_env import identity as I
+    if backend == "surrogate":
+        from surrogate import default_model_path
+        return I.model_identity(model if model is not None else default_model_path(family))
+    from cage_env.catalogue import load_bearing
+    from cage_env.families import get_family
+    bearing = load_bearing(get_family(family).bearing)
+    return I.identity(family, str(backend), None, bearing, None, duration, settle, "reference")
 
 
 def _version(mod: str) -> str:

@@ -48,7 +48,14 @@ SAMPLERS = ("tpe", "nsga2", "gp", "random")
 ASSISTED = "assisted"
 GP_SLOW_TRIALS = 300
 # Fields that make two studies comparable; a resumed study must agree on all of them.
-IDENTITY = ("family", "bearing", "fa", "fr", "rpm", "objectives", "layout_space", "duration", "settle", "sim_seed")
+# With the evaluator's identity (`cage_env.identity`): backend, model, a hash of the bearing's
+# parsed values, physics version and switches, fidelity. A study written before the identity
+# keys existed lacks them: fidelity reads as "reference", physics as the defaults, the others
+# are not compared (`cage_env.identity.first_mismatch`).
+IDENTITY = ("family", "bearing", "fa", "fr", "rpm", "objectives", "layout_space", "duration", "settle", "sim_seed",
+            "backend", "model", "bearing_hash", "physics_version", "physics", "fidelity")
+#: The keys a study of every age records (compared strictly).
+_BASE_IDENTITY = IDENTITY[:10]
 
 
 @dataclass
@@ -121,8 +128,33 @@ class SearchConfig:
         return self
 
     def identity(self) -> dict:
+        """The fields of `IDENTITY`: the study's settings and its evaluator's identity (a surrogate's
+        physics version is its model's; the assisted loop's numbers are the simulator's)."""
+        from cage_env import identity as ident
         d = asdict(self)
-        return {k: d[k] for k in IDENTITY}
+        out = {k: d[k] for k in _BASE_IDENTITY}
+        model, version = None, None
+        if self.backend not in ("sim",):
+            model, version = _model_identity(self.family, self.model)
+            if self.backend == ASSISTED:
+                version = None
+        rec = ident.identity(self.family, self.backend, model, self.bearing, None, self.duration, self.settle,
+                             "reference", physics_version=version)
+        out.update({k: rec[k] for k in IDENTITY[len(_BASE_IDENTITY):]})
+        return out
+
+
+def _model_identity(family: str, model) -> tuple:
+    """(model reference, physics_version) of the surrogate model a search names (None: the shipped one)."""
+    import json
+    from cage_env import identity as ident
+    try:
+        from surrogate import default_model_path
+        p = Path(model) if model is not None else default_model_path(family)
+        version = json.loads((p / "model.json").read_text()).get("physics_version")
+    except Exception:  # noqa: BLE001 - a missing model is refused by its evaluator, with its own message
+        return (None if model is None else str(model)), None
+    return ident.model_ref(p), None if version is None else str(version)
 
 
 def backends() -> tuple:
@@ -290,11 +322,14 @@ def open_study(cfg: SearchConfig, worker: int = 0, n_existing: int | None = None
         except Exception:  # noqa: BLE001 - cosmetic (dashboard labels)
             pass
     else:
-        diff = [k for k in IDENTITY if _norm_val(old.get(k)) != _norm_val(ident[k])]
-        if diff:
-            k = diff[0]
-            raise InputError("study", f"{cfg.study_name!r} in {_safe_url(cfg.storage)} was run with {k}={old.get(k)}, "
-                                      f"not {ident[k]}; use another --study name (or the same {k})")
+        from cage_env.identity import first_mismatch
+        diff = [k for k in _BASE_IDENTITY if _norm_val(old.get(k)) != _norm_val(ident[k])]
+        bad = (diff[0], old.get(diff[0]), ident[diff[0]]) if diff else \
+            first_mismatch(old, ident, IDENTITY[len(_BASE_IDENTITY):])
+        if bad:
+            k, was, now = bad
+            raise InputError("study", f"{cfg.study_name!r} in {_safe_url(cfg.storage)} was run with {k}={was}, "
+                                      f"not {now}; use another --study name (or the same {k})")
     if n_existing is None:
         n_existing = len(study.get_trials(deepcopy=False))
     study.sampler = make_sampler(cfg.sampler, sampler_seed(cfg.seed, worker, n_existing), cfg.population)

@@ -42,6 +42,10 @@ def replicate(data, out, n: int = 40, seeds=(1, 2), workers: int = 1, scheduler:
     m = read_manifest(data)
     if not seeds or m["seed"] in seeds or len(set(seeds)) != len(seeds):
         raise InputError("seeds", f"expected distinct seeds other than the dataset's seed {m['seed']}, got {seeds}")
+    if str(m.get("physics_version")) != str(PHYSICS_VERSION):
+        raise InputError("data", f"{data} holds runs of physics_version {m.get('physics_version')}, the simulator "
+                                 f"is physics_version {PHYSICS_VERSION}: replicates would mix the two; rebuild the "
+                                 f"dataset on this physics (cage-env dataset build) first")
     base = load(data, ok_only=True).sort_values("sobol_index", kind="stable").head(int(n))
     for s in seeds:
         store = open_store(Path(out) / f"seed-{s}", m["family"], m["duration"], m["settle"], s, PHYSICS_VERSION,
@@ -62,10 +66,17 @@ def noise_ceiling(data, out) -> dict:
     from ..families import get_family
     from . import load
     from .store import read_manifest
+    from cage_env.identity import check
+    from .store import manifest_identity
     base = load(data, ok_only=True)
-    fam = get_family(read_manifest(data)["family"])
+    bm = read_manifest(data)
+    fam = get_family(bm["family"])
     key = list(fam.input_cols)
-    reps = [load(p, ok_only=True) for p in sorted(Path(out).glob("seed-*")) if (p / "_manifest.json").exists()]
+    dirs = [p for p in sorted(Path(out).glob("seed-*")) if (p / "_manifest.json").exists()]
+    for p in dirs:          # every replicate set must be comparable with the dataset it replicates
+        check(manifest_identity(bm), manifest_identity(read_manifest(p, "out")), f"dataset {data}",
+              f"replicate set {p}", "out", sim_only=True, hint="replicate into a new --out directory")
+    reps = [load(p, ok_only=True) for p in dirs]
     if not reps:
         from cage_env.errors import InputError
         raise InputError("out", f"{out} holds no seed-* replicate datasets")

@@ -188,7 +188,43 @@ class DatasetStore:
                                          f"({str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__})") from None
 
     def _read_chunk(self, f: Path):
-        return self._table(f)
+        t = self._table(f)
+        self.check_part(f, t)
+        return t
+
+    def identity(self) -> dict:
+        """The dataset's identity (`cage_env.identity`), from its manifest; a manifest written
+        before the identity keys gets the legacy values (`manifest_identity`)."""
+        return manifest_identity(self.manifest)
+
+    def check_part(self, f: Path, table=None) -> None:
+        """A Parquet part belongs to this dataset: the family's columns, and on every row the
+        manifest's physics_version, seed and (when fixed) duration and settle; InputError naming
+        the file and both values otherwise."""
+        import pyarrow.parquet as pq
+        try:
+            names = pq.read_schema(f).names
+        except Exception:  # noqa: BLE001 - `_table` names an unreadable file
+            names = None
+        want = [n for n, _ in columns(self.family)]
+        if names is not None and sorted(names) != sorted(want):
+            extra = sorted(set(names) - set(want))
+            missing = sorted(set(want) - set(names))
+            raise InputError(self.field, f"{f}: a part of another dataset, not of this {self.family} dataset "
+                                         f"{self.path} (columns {', '.join(extra) or 'none'} not in it; "
+                                         f"{', '.join(missing) or 'none'} missing)")
+        t = self._table(f) if table is None else table
+        m = self.manifest
+        checks = [("physics_version", str(m.get("physics_version")), lambda a, b: str(a) == b),
+                  ("seed", int(m["seed"]), lambda a, b: int(a) == b)]
+        for k in ("duration", "settle"):
+            if m.get(k) is not None:
+                checks.append((k, float(m[k]), lambda a, b: math.isclose(float(a), b, rel_tol=1e-9, abs_tol=1e-12)))
+        for k, have, same in checks:
+            for v in set(t.column(k).to_pylist()):
+                if v is None or not same(v, have):
+                    raise InputError(self.field, f"{f}: a part of another dataset: its rows have {k} = {v!r}, "
+                                                 f"the dataset {self.path} has {k} = {have!r}; move it out")
 
     def journal_rows(self) -> list[dict]:
         """Complete lines of the journal, each checked (`surrogate.checks.check_journal_row`).
@@ -341,6 +377,17 @@ def _jsonable(row: dict) -> dict:
     return out
 
 
+def manifest_identity(m: dict) -> dict:
+    """The identity record of a manifest (`cage_env.identity`): its ``identity`` as written, over
+    the legacy values a manifest written before that key gets (backend ``sim``, no model, the
+    default physics switches, fidelity ``reference``, the manifest's physics_version, duration
+    and settle; no bearing hash, so that one is not compared)."""
+    base = {"family": m.get("family"), "backend": "sim", "model": None, "physics_version": str(m.get("physics_version")),
+            "physics": {}, "duration": m.get("duration"), "settle": m.get("settle"), "fidelity": "reference"}
+    base.update(m.get("identity") or {})
+    return base
+
+
 def open_store(path, family: str, duration: float | None, settle: float | None, seed: int | None,
                physics_version: str, create: bool = True, run_length: dict | None = None) -> DatasetStore:
     """Open (or create) DIR for a build, take its lock and recover it. Settings not given
@@ -371,6 +418,11 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
         if m.get("physics_version") != physics_version:
             raise InputError("out", f"{p} holds runs of physics_version {m.get('physics_version')}, the simulator "
                                     f"is physics_version {physics_version}; build into a new directory")
+        from cage_env.identity import check, identity
+        now = identity(family, "sim", None, fam.bearing, None, m.get("duration"), m.get("settle"), "reference",
+                       physics_version=physics_version)
+        check(manifest_identity(m), now, f"dataset {p}", "this build", "out", sim_only=True,
+              hint="build into a new directory")
         st = DatasetStore(p, m, field="out")
     else:
         if not create:
@@ -390,6 +442,7 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
         m = {"format": FORMAT, "format_version": FORMAT_VERSION, "family": family, "bearing": fam.bearing,
              "duration": d, "settle": s, "run_length": rule, "seed": sd, "physics_version": physics_version,
              "package_version": __version__, "created": _now(), "doe": doe.describe(family, sd),
+             "identity": _identity(family, fam.bearing, d, s, physics_version),
              "columns": {n: k for n, k in columns(family)}, "n_requested": 0, "builds": []}
         st = DatasetStore(p, m, field="out")
         st.lock()
@@ -398,3 +451,9 @@ def open_store(path, family: str, duration: float | None, settle: float | None, 
     st.lock()
     st.recover()
     return st
+
+
+def _identity(family, bearing, duration, settle, physics_version) -> dict:
+    from cage_env.identity import identity
+    return identity(family, "sim", None, bearing, None, duration, settle, "reference",
+                    physics_version=physics_version)

@@ -294,6 +294,9 @@ def train_frame(df, family: str, out, members=5, hidden=HYPER["hidden"], max_epo
                             "runs, k = ceil((n+1) 0.9) (split conformal), divided by 1.645"),
             "split": T.SPLIT, "n_train": int(tr.sum()), "n_val": int(va.sum()), "n_test": int(te.sum()),
             "validation": val, "dataset": dataset_info or {}, "command": command,
+            # the numbers it reproduces: those of its dataset (`cage_env.identity`)
+            "identity": dict((dataset_info or {}).get("identity") or {}, family=family,
+                             physics_version=str(physics_version or PHYSICS_VERSION)),
         }
         meta["training"].pop("curve", None)
         ids = {"train": ok.loc[tr, "run_id"].tolist(), "val": ok.loc[va, "run_id"].tolist()}
@@ -344,6 +347,8 @@ def train_from_dataset(data, out, members=5, hidden=HYPER["hidden"], max_epochs=
     info = {"path": str(data), "physics_version": m.get("physics_version"), "duration": m.get("duration"),
             "settle": m.get("settle"), "seed": m.get("seed"), "rows": int(len(df)),
             "ok": int((df["status"] == "ok").sum())}
+    from ..dataset.store import manifest_identity
+    info["identity"] = manifest_identity(m)
     return train_frame(df, m["family"], out, members, hidden, max_epochs, patience, seed, info, command,
                        physics_version=m.get("physics_version"), **hyper)
 
