@@ -33,3 +33,96 @@ def single_threaded_children():
                 os.environ.pop(v, None)
             else:
                 os.environ[v] = old
+
+
+# --------------------------------------------------------------------------- signals
+#: Exit code of a command stopped by SIGINT or SIGTERM (`cage_env.cli.app.run`): finished work
+#: is kept, the work in flight is stopped (a search marks its trials in flight FAIL "interrupted").
+INTERRUPTED_EXIT = 130
+
+
+def raise_interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt():
+    """Within the block, SIGTERM (what a supervisor or a batch scheduler sends to the process it
+    started) raises KeyboardInterrupt as Ctrl-C does, so that a command stops its workers and
+    keeps its finished work. Only in the main thread (elsewhere a no-op)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def watch_parent(signum=None, interval_s: float = 0.5) -> None:
+    """In a worker process: a daemon thread that sends `signum` (default SIGTERM) to this
+    process once its parent is gone (killed with SIGKILL, say), so that no worker outlives
+    the command that started it."""
+    import signal
+    import threading
+    import time
+    parent = os.getppid()
+    sig = signal.SIGTERM if signum is None else signum
+
+    def watch():
+        while True:
+            time.sleep(interval_s)
+            if os.getppid() != parent:
+                os.kill(os.getpid(), sig)
+                return
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def pool_worker_init() -> None:
+    """Initializer of a pool worker: one thread, and no life beyond its parent's."""
+    pin_threads()
+    watch_parent()
+
+
+def stop_pool(executor, timeout_s: float = 5.0) -> None:
+    """Stop a `ProcessPoolExecutor` at once: cancel what has not started, terminate the worker
+    processes (their runs in flight are lost, not stored), wait up to `timeout_s` for them, then
+    kill what is left."""
+    import time
+    procs = list((getattr(executor, "_processes", None) or {}).values())
+    for p in procs:
+        try:
+            p.terminate()
+        except (OSError, AttributeError):
+            pass
+    end = time.monotonic() + timeout_s
+    for p in procs:
+        p.join(max(0.0, end - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+    try:
+        executor.shutdown(wait=False, cancel_futures=True)
+    except Exception:  # noqa: BLE001 - a broken pool has nothing left to shut down
+        pass
+
+
+@contextlib.contextmanager
+def process_pool(max_workers: int, mp_context=None, initializer=None, initargs=()):
+    """A `ProcessPoolExecutor` (spawn by default; workers in `pool_worker_init` unless
+    `initializer` is given) that is stopped at once (`stop_pool`) when the block is left by an
+    exception, KeyboardInterrupt included, and shut down normally otherwise."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    ex = cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=mp_context or mp.get_context("spawn"),
+                                initializer=initializer or pool_worker_init, initargs=initargs)
+    try:
+        yield ex
+    except BaseException:
+        stop_pool(ex)
+        raise
+    else:
+        ex.shutdown(wait=True)

@@ -10,7 +10,8 @@ def run(func, args, prog: str = "cage-env") -> int:
     """Call ``func(args)`` and turn its outcome into the exit code.
 
     - bad input (`InputError`): 2, with a short message naming the field on stderr;
-    - Ctrl-C: 130 (finished work is kept by the long commands);
+    - Ctrl-C or SIGTERM to the command's process: 130 ("interrupted; finished work is kept"):
+      its workers are stopped first, a search's trials in flight marked FAIL "interrupted";
     - a command that stopped itself (`CommandAborted`): 1, its message, no traceback;
     - a reader that went away (``| head``): 1, silently;
     - a full disk, quota or file-size limit (ENOSPC, EDQUOT, EFBIG): 1, one line, no traceback;
@@ -18,9 +19,11 @@ def run(func, args, prog: str = "cage-env") -> int:
       1, with the traceback.
     A `SystemExit` raised by the command (its own exit code) passes through.
     """
+    from ..workers import terminate_as_interrupt
     try:
         check_args(args)
-        func(args)
+        with terminate_as_interrupt():  # SIGTERM stops a command as Ctrl-C does
+            func(args)
         sys.stdout.flush()              # a reader that went away is seen here, not at exit
     except InputError as exc:
         msg = str(exc).strip().splitlines()

@@ -463,8 +463,14 @@ def split(n: int, k: int) -> list[int]:
 
 def _worker_main(cfg_dict: dict, n: int, worker: int, n_existing: int, queue, stop_event) -> None:
     """Entry point of a worker process (spawn context). Stops before its next trial once the
-    parent sets `stop_event` (another worker hit an error, or the failure guard fired)."""
+    parent sets `stop_event` (another worker hit an error, or the failure guard fired). SIGTERM
+    (the parent's `terminate`) stops it as SIGINT does, and so does its parent's death: the trial
+    in flight is marked FAIL "interrupted" before it exits."""
+    import signal
+    from cage_env.workers import raise_interrupt, watch_parent
     pin_threads()
+    signal.signal(signal.SIGTERM, raise_interrupt)
+    watch_parent(signal.SIGINT)
     cfg = SearchConfig(**cfg_dict)
     try:
         run_trials(cfg, n, worker=worker, n_existing=n_existing, stop=stop_event.is_set,
@@ -540,7 +546,6 @@ def run_search(cfg: SearchConfig, n_trials: int, workers: int = 1, progress: boo
 def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
     import multiprocessing as mp
     import queue as queue_mod
-    import signal
     # Check the input and create the study once before the workers start (run_search warmed the numba cache).
     n_existing = len(open_study(cfg).study.get_trials(deepcopy=False))
     make_search_evaluator(cfg, _bearing(cfg))
@@ -589,16 +594,7 @@ def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
         for p in procs:
             p.join(timeout=30)
     except KeyboardInterrupt:
-        for p in procs:     # the terminal sends SIGINT to the workers too; a kill of the parent alone does not
-            if p.is_alive():
-                try:
-                    os.kill(p.pid, signal.SIGINT)
-                except OSError:
-                    pass
-        for p in procs:
-            p.join(timeout=30)
-            if p.is_alive():
-                p.terminate()
+        _stop_workers(procs, cfg)
         raise
     if errors:
         raise RuntimeError("\n".join(errors))
@@ -606,6 +602,44 @@ def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
         raise InputError(*input_error)
     if aborted is not None:
         raise aborted
+
+
+#: Seconds a search worker has to mark its trial in flight FAIL after SIGINT, then after SIGTERM.
+STOP_GRACE_S = (8.0, 4.0)
+
+
+def _stop_workers(procs, cfg: SearchConfig) -> None:
+    """On Ctrl-C or SIGTERM to the parent: SIGINT to each worker still alive (the terminal sends
+    it to the whole group, a supervisor's kill reaches the parent alone), SIGTERM to those still
+    alive after `STOP_GRACE_S`, SIGKILL after that; then every trial still RUNNING whose process
+    is gone is marked FAIL "interrupted" (and its parameters enqueued again), so that none is
+    left RUNNING when the parent exits."""
+    import signal
+    for p in procs:
+        if p.is_alive():
+            try:
+                os.kill(p.pid, signal.SIGINT)
+            except OSError:
+                pass
+    for action, grace in ((lambda p: p.terminate(), STOP_GRACE_S[0]), (lambda p: p.kill(), STOP_GRACE_S[1])):
+        end = time.monotonic() + grace
+        for p in procs:
+            p.join(max(0.0, end - time.monotonic()))
+        alive = [p for p in procs if p.is_alive()]
+        if not alive:
+            break
+        for p in alive:
+            try:
+                action(p)
+            except OSError:
+                pass
+    for p in procs:
+        p.join(2.0)
+    try:
+        from .heartbeat import reap_stale_trials
+        reap_stale_trials(open_study(cfg).study, cfg.grace_s)
+    except Exception:  # noqa: BLE001 - the storage itself may be what failed; the next search reaps them
+        pass
 
 
 def _bearing(cfg):

@@ -20,11 +20,11 @@ import contextlib
 import sys
 import time
 
-from cage_env.workers import pin_threads, single_threaded_children
+from cage_env.workers import pin_threads, pool_worker_init, single_threaded_children, stop_pool
 
 
 def _init_worker() -> None:
-    pin_threads()
+    pool_worker_init()
 
 
 def run_spec(spec: dict) -> dict:
@@ -131,8 +131,8 @@ def make_executor(workers: int = 1, scheduler: str | None = None):
                                     initializer=_init_worker)
         try:
             yield ex, 2 * workers, {"executor": "processes", "workers": workers}
-        except BaseException:
-            ex.shutdown(wait=False, cancel_futures=True)
+        except BaseException:           # Ctrl-C, SIGTERM, an error: the workers stop now
+            stop_pool(ex)
             raise
         else:
             ex.shutdown(wait=True)
