@@ -87,12 +87,36 @@ def pool_worker_init() -> None:
     watch_parent()
 
 
+def _interrupt_then_exit(signum, frame):
+    import threading
+    t = threading.Timer(2.0, os._exit, (INTERRUPTED_EXIT,))   # no next task after the interrupted one
+    t.daemon = True
+    t.start()
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def interruptible_worker_init() -> None:
+    """Initializer of a pool worker whose task records its own interruption (a search marks its
+    trial in flight FAIL "interrupted"): SIGTERM raises KeyboardInterrupt in the task, and the
+    worker exits 2 s later instead of taking another task; as `pool_worker_init` otherwise."""
+    import signal
+    pool_worker_init()
+    signal.signal(signal.SIGTERM, _interrupt_then_exit)
+
+
 def stop_pool(executor, timeout_s: float = 5.0) -> None:
     """Stop a `ProcessPoolExecutor` at once: cancel what has not started, terminate the worker
     processes (their runs in flight are lost, not stored), wait up to `timeout_s` for them, then
     kill what is left."""
     import time
     procs = list((getattr(executor, "_processes", None) or {}).values())
+    # futures cancelled by the caller must not be in the pool's table when it finds its workers
+    # gone: Python 3.11's executor would set an exception on them and print a traceback
+    pending = getattr(executor, "_pending_work_items", None)
+    if isinstance(pending, dict):
+        for key, item in list(pending.items()):
+            if item.future.cancel() or item.future.cancelled():
+                pending.pop(key, None)
     for p in procs:
         try:
             p.terminate()

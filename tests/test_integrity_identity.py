@@ -16,7 +16,6 @@ import math
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import pytest
 
 import cage_env.envs  # noqa: F401  (registers the ids)

@@ -228,7 +228,7 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
     import concurrent.futures as cf
     import multiprocessing as mp
     from cage_env.progress import compile_simulator
-    from cage_env.workers import single_threaded_children
+    from cage_env.workers import process_pool, single_threaded_children
     from .evaluate import reference_conditions
     from cage_env.families import get_family
     get_family(family)
@@ -267,7 +267,7 @@ def run_benchmark(family: str, budget: int, seeds: int, out, *, timesteps: int =
         bar = progress_bar(len(t_jobs) + len(jobs), f"rl benchmark {family}", "job")
     traces = {}
     with single_threaded_children():
-        with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=ctx) as ex:
+        with process_pool(max(1, int(parallel)), mp_context=ctx) as ex:     # stopped at once on Ctrl-C or SIGTERM
             tf = {ex.submit(train_job, family, a, s, timesteps, str(out), model): (a, s) for a, s in t_jobs}
             for f in cf.as_completed(tf):
                 a, s = tf[f]

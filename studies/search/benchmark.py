@@ -217,10 +217,9 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
                   settle=None, fa=50.0, fr=100.0, rpm=3000.0, parallel: int = 2, model=None,
                   progress: bool = True, report_only: bool = False) -> dict:
     import concurrent.futures as cf
-    import multiprocessing as mp
     from dataclasses import asdict
     from cage_env.progress import compile_simulator
-    from cage_env.workers import single_threaded_children
+    from cage_env.workers import interruptible_worker_init, process_pool, single_threaded_children
     from cage_env.outputs import make_output_dir
     out = make_output_dir("out", out)
     if not 1 <= int(budget) <= 100000:
@@ -252,7 +251,8 @@ def run_benchmark(out, methods=METHODS, seeds: int = 3, budget: int = 200, durat
         from cage_env.progress import progress_bar
         bar = progress_bar(len(jobs), "search benchmark", "run")
     with single_threaded_children():
-        with cf.ProcessPoolExecutor(max_workers=max(1, int(parallel)), mp_context=mp.get_context("spawn")) as ex:
+        # stopped at once on Ctrl-C or SIGTERM; each worker marks its trial in flight FAIL "interrupted"
+        with process_pool(max(1, int(parallel)), initializer=interruptible_worker_init) as ex:
             futs = {ex.submit(run_job, asdict(cfgs[j]), int(budget)): j for j in jobs}
             for f in cf.as_completed(futs):
                 m, s = futs[f]
