@@ -164,3 +164,310 @@ def test_bearing_file_at_the_crown_bounds_loads(tmp_path, corner):
         crown_dimensions(b, None)
     except InputError as e:            # geometry may refuse a design on its own terms, not the range
         assert "out of range [7, 9]" not in str(e)
+
+
+# ================================================================ identity of what is resumed or combined
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+from cage_env.identity import bearing_hash, check, first_mismatch, identity, model_identity
+from cage_env.simulate import PHYSICS_VERSION
+
+BEARING_TOML = (ROOT / "cage_env/catalogue/bearings/7005C.toml").read_text()
+
+
+def _edited(tmp_path, name, fn) -> Path:
+    p = tmp_path / f"{name}.toml"
+    p.write_text(fn(BEARING_TOML))
+    return p
+
+
+def _sub_value(text, key, new):
+    import re
+    return re.sub(rf"^({key}\s*=\s*(?:\{{\s*value\s*=\s*)?)([-0-9.eE+]+)", lambda m: m.group(1) + new, text,
+                  count=1, flags=re.M)
+
+
+SAME_BEARING = {  # edits that change no parsed value
+    "comment": lambda t: "# a comment\n" + t.replace("\n[balls]", "\n# another\n[balls]"),
+    "source": lambda t: t.replace('source = "', 'source = "edited: ', 1),
+    "blank lines": lambda t: t.replace("\n[", "\n\n\n["),
+}
+OTHER_BEARING = {  # edits that change a parsed value
+    "ball count": lambda t: _sub_value(t, "count", "12"),
+    "ball diameter": lambda t: _sub_value(t, "diameter_mm", "6.0"),
+    "pocket clearance": lambda t: _sub_value(t, "pocket_clearance_mm", "0.2"),
+}
+
+
+def test_bearing_hash_sees_values_not_comments_or_sources(tmp_path):
+    from cage_env.catalogue import load_bearing
+    h0 = bearing_hash("7005C")
+    for name, fn in SAME_BEARING.items():
+        assert bearing_hash(load_bearing(_edited(tmp_path, name.replace(" ", "_"), fn))) == h0, name
+    for name, fn in OTHER_BEARING.items():
+        p = _edited(tmp_path, name.replace(" ", "_"), fn)
+        assert p.read_text() != BEARING_TOML, name
+        assert bearing_hash(load_bearing(p)) != h0, name
+
+
+def test_identity_legacy_rule_table():
+    new = identity("window", "sim", None, "7005C", None, 0.3, 0.1, "reference")
+    legacy = {"family": "window", "physics_version": PHYSICS_VERSION, "duration": 0.3, "settle": 0.1}
+    assert first_mismatch(legacy, new) is None                         # missing keys: legacy values or not compared
+    assert first_mismatch(legacy, dict(new, fidelity="s5w5"))[0] == "fidelity"     # missing fidelity = reference
+    assert first_mismatch(legacy, dict(new, physics={"soft_ehl": False}))[0] == "physics"
+    assert first_mismatch(legacy, dict(new, backend="surrogate"), sim_only=True)[0] == "backend"
+    assert first_mismatch(legacy, dict(new, backend="surrogate")) is None      # a study or policy: unknown
+    for k, v in (("family", "crown"), ("backend", "surrogate"), ("model", "m@1"), ("bearing_hash", "0" * 16),
+                 ("physics_version", "1"), ("physics", {"traction": "gupta"}), ("duration", 0.31),
+                 ("settle", 0.2), ("fidelity", "qs")):
+        with pytest.raises(InputError) as e:
+            check(new, dict(new, **{k: v}), "A", "B", "out")
+        assert k in str(e.value) and "A has" in str(e.value) and "B has" in str(e.value)
+    check(new, dict(new, duration=0.3 + 1e-13), "A", "B", "out")       # the same seconds, rounded
+
+
+def test_v1_physics_records_version_1():
+    assert PhysicsOptions.version1().version() == "1" and PhysicsOptions().version() == PHYSICS_VERSION
+    assert PhysicsOptions.parse("v1,traction=aihara").version() == PHYSICS_VERSION   # another model: switches say how
+    r = simulate("7005C", "circle", COND, duration=0.002, physics=PhysicsOptions.version1())
+    assert r.meta["physics_version"] == "1" and r.meta["inputs"]["physics"]["traction"] == "gupta"
+    r = simulate("7005C", "circle", COND, duration=0.002)
+    assert r.meta["physics_version"] == PHYSICS_VERSION
+
+
+def test_policy_of_a_surrogate_records_the_models_physics_version():
+    from studies.rl.agents import policy_identity
+    from surrogate import default_model_path
+    for fam in ("window", "crown"):
+        meta = json.loads((default_model_path(fam) / "model.json").read_text())
+        ident = policy_identity(fam, "surrogate")
+        assert ident["physics_version"] == str(meta["physics_version"]) and ident["backend"] == "surrogate"
+        assert ident == model_identity(default_model_path(fam))
+    assert policy_identity("window", "sim")["physics_version"] == PHYSICS_VERSION
+
+
+# ---------------------------------------------------------------- search studies
+def _cfg(tmp_path, **kw):
+    from studies.search.study import SearchConfig
+    base = dict(fa=50, fr=100, rpm=3000, duration=0.02, settle=None, study_name="s", seed=0,
+                storage=str(tmp_path / "s.journal"))
+    base.update(kw)
+    return SearchConfig(**base)
+
+
+def test_search_study_refuses_another_evaluator_or_bearing(tmp_path):
+    from studies.search.study import open_study
+    bearing = tmp_path / "b.toml"
+    bearing.write_text(BEARING_TOML)
+    open_study(_cfg(tmp_path, bearing=str(bearing)))
+    open_study(_cfg(tmp_path, bearing=str(bearing)))                          # the same: resumes
+    bearing.write_text(SAME_BEARING["comment"](BEARING_TOML))
+    open_study(_cfg(tmp_path, bearing=str(bearing)))                          # a comment changes nothing
+    cases = [("duration", dict(duration=0.03)),
+             ("sim_seed", dict(sim_seed=1))]
+    for key, kw in cases:
+        with pytest.raises(InputError) as e:
+            open_study(_cfg(tmp_path, bearing=str(bearing), **kw))
+        assert e.value.field == "study" and key in str(e.value), (key, e.value)
+    bearing.write_text(OTHER_BEARING["ball count"](BEARING_TOML))            # 14 balls, then 12: same path
+    with pytest.raises(InputError) as e:
+        open_study(_cfg(tmp_path, bearing=str(bearing)))
+    assert "bearing_hash" in str(e.value)
+    # a surrogate study and a simulator study at the same run length do not share a --study, either way
+    for first, second in (("surrogate", "sim"), ("sim", "surrogate")):
+        name = f"{first}-first"
+        open_study(_cfg(tmp_path, study_name=name, backend=first, duration=None))
+        with pytest.raises(InputError) as e:
+            open_study(_cfg(tmp_path, study_name=name, backend=second, duration=None))
+        assert f"backend={first}, not {second}" in str(e.value)
+
+
+def test_search_study_written_before_the_identity_keys_resumes(tmp_path):
+    import optuna
+    from studies.search.study import _BASE_IDENTITY, make_storage, open_study
+    cfg = _cfg(tmp_path)
+    s = open_study(cfg)
+    old = {k: v for k, v in s.study.user_attrs["search"].items() if k in _BASE_IDENTITY}
+    st = optuna.load_study(study_name="s", storage=make_storage(cfg.storage))
+    st.set_user_attr("search", old)
+    open_study(_cfg(tmp_path))                   # missing keys: fidelity reference, the others not compared
+    assert "bearing_hash" not in optuna.load_study(study_name="s", storage=make_storage(cfg.storage)).user_attrs["search"]
+    with pytest.raises(InputError):
+        open_study(_cfg(tmp_path, duration=0.03))      # the keys it has are still compared
+
+
+# ---------------------------------------------------------------- datasets, parts, replicate sets
+@pytest.fixture(scope="module")
+def datasets(tmp_path_factory):
+    from surrogate.dataset import build
+    d = tmp_path_factory.mktemp("ds")
+    specs = {"base": ("window", 0.02, 0), "long": ("window", 0.03, 0), "seed1": ("window", 0.02, 1),
+             "crown": ("crown", 0.02, 0)}
+    for name, (fam, dur, seed) in specs.items():
+        build(d / name, fam, 3, workers=0, duration=dur, seed=seed, progress=False)
+    return d
+
+
+def _foreign_part(datasets, tmp_path, donor, edit=None):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    target = tmp_path / "t"
+    shutil.copytree(datasets / "base", target)
+    (target / "_lock").unlink(missing_ok=True)
+    src = sorted((datasets / donor).glob("part-*.parquet"))[0]
+    t = pq.read_table(src)
+    if edit:
+        k, v = edit
+        t = t.set_column(t.schema.get_field_index(k), k, pa.array([v] * t.num_rows, t.schema.field(k).type))
+    pq.write_table(t, target / "part-00099-deadbeef.parquet")
+    return target
+
+
+FOREIGN = [("long", None, "duration"), ("seed1", None, "seed"), ("crown", None, "another dataset"),
+           ("base", ("physics_version", "1"), "physics_version"),
+           ("base", ("seed", 7), "seed")]
+
+
+@pytest.mark.parametrize("donor,edit,word", FOREIGN)
+def test_part_of_another_dataset_refused_by_every_reader(datasets, tmp_path, donor, edit, word):
+    from cage_env.cli import main
+    from surrogate.dataset import info, load
+    d = _foreign_part(datasets, tmp_path, donor, edit)
+    with pytest.raises(InputError) as e:
+        load(d)
+    assert "part-00099-deadbeef" in str(e.value) and (word is None or word in str(e.value))
+    with pytest.raises(InputError):
+        info(d)
+    assert main(["dataset", "info", str(d)]) == 2
+
+
+def test_dataset_continued_only_with_its_identity(datasets, tmp_path):
+    from surrogate.dataset import build
+    d = tmp_path / "c"
+    shutil.copytree(datasets / "base", d)
+    m = json.loads((d / "_manifest.json").read_text())
+    assert m["identity"]["bearing_hash"] == bearing_hash("7005C") and m["identity"]["fidelity"] == "reference"
+    for key, value in (("bearing_hash", "0" * 16), ("fidelity", "qs"), ("physics", {"soft_ehl": False})):
+        mm = json.loads(json.dumps(m))
+        mm["identity"][key] = value
+        (d / "_manifest.json").write_text(json.dumps(mm))
+        with pytest.raises(InputError) as e:
+            build(d, "window", 3, workers=0, duration=0.02, progress=False)
+        assert key in str(e.value) and e.value.field == "out"
+    legacy = {k: v for k, v in m.items() if k != "identity"}       # written before the key: continues
+    (d / "_manifest.json").write_text(json.dumps(legacy))
+    res = build(d, "window", 3, workers=0, duration=0.02, progress=False)
+    assert res["new_runs"] == 0 and res["rows"] == 3
+
+
+def test_replicate_refuses_another_physics_version_and_foreign_sets(datasets, tmp_path):
+    from surrogate.dataset.replicates import noise_ceiling, replicate
+    with pytest.raises(InputError) as e:                      # the shipped dataset is physics_version 1
+        replicate(ROOT / "data" / "window", tmp_path / "r", n=2, seeds=(1,), workers=0, progress=False)
+    assert e.value.field == "data" and "physics_version 1" in str(e.value)
+    reps = tmp_path / "reps"
+    reps.mkdir()
+    shutil.copytree(datasets / "long", reps / "seed-1")         # a replicate set of another run length
+    with pytest.raises(InputError) as e:
+        noise_ceiling(datasets / "base", reps)
+    assert "duration" in str(e.value) and "0.02" in str(e.value) and "0.03" in str(e.value)
+    assert noise_ceiling(ROOT / "data" / "window", ROOT / "data" / "window_replicates")["points"] > 0
+
+
+# ================================================================ SIGTERM to the parent alone
+def _children(pid) -> list[int]:
+    try:
+        return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pids) -> list[int]:
+    out = []
+    for p in pids:
+        try:
+            if Path(f"/proc/{p}/stat").read_text().split(") ", 1)[1][0] not in "ZX":
+                out.append(p)
+        except (OSError, IndexError):
+            pass
+    return out
+
+
+def _cli(args, **kw):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    return subprocess.Popen([sys.executable, "-m", "cage_env", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, **kw)
+
+
+def _term_after(p, wait_s, ready=None):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < wait_s or (ready is not None and not ready() and time.monotonic() - t0 < 90):
+        time.sleep(0.5)
+    kids = _children(p.pid)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=90)
+    t_end = time.monotonic()
+    while _alive(kids) and time.monotonic() - t_end < 5:
+        time.sleep(0.2)
+    return p.returncode, kids, err.decode()
+
+
+def _states(storage):
+    import collections
+    import optuna
+    from studies.search.study import make_storage
+    st = optuna.load_study(study_name="k", storage=make_storage(storage))
+    ts = st.get_trials(deepcopy=False)
+    return collections.Counter(t.state.name for t in ts), ts
+
+
+SEARCH = ["search", "--bearing", "7005C", "--fa", "50", "--fr", "100", "--rpm", "3000", "--duration", "0.02",
+          "--study", "k", "--json"]
+
+
+def test_sigterm_to_search_parent_stops_its_workers_and_a_rerun_completes(tmp_path, warm):
+    storage = str(tmp_path / "s.journal")
+    p = _cli([*SEARCH, "--trials", "40", "--workers", "2", "--storage", storage])
+    started = lambda: Path(storage).exists() and Path(storage).stat().st_size > 2000  # noqa: E731
+    rc, kids, err = _term_after(p, 3.0, started)
+    assert rc == 130 and "interrupted; finished work is kept" in err, err[-2000:]
+    assert len(kids) >= 2 and not _alive(kids), f"orphaned: {_alive(kids)}"
+    counts, trials = _states(storage)
+    assert counts.get("RUNNING", 0) == 0, counts
+    interrupted = [t for t in trials if t.state.name == "FAIL" and
+                   str(t.user_attrs.get("fail_reason", "")).startswith("interrupted")]
+    assert interrupted, counts
+    done_before = sum(1 for t in trials if t.state.name == "COMPLETE" or
+                      (t.state.name == "FAIL" and t not in interrupted))
+    waiting = counts.get("WAITING", 0)
+    r = _cli([*SEARCH, "--trials", "2", "--workers", "1", "--storage", storage])
+    r.communicate(timeout=300)
+    assert r.returncode == 0
+    counts2, trials2 = _states(storage)
+    done_after = sum(1 for t in trials2 if t.state.name == "COMPLETE" or
+                     (t.state.name == "FAIL" and not str(t.user_attrs.get("fail_reason", "")).startswith("interrupted")))
+    assert done_after - done_before == 2 and counts2.get("RUNNING", 0) == 0
+    assert counts2.get("WAITING", 0) == max(0, waiting - 2)       # enqueued retries run first, within the 2
+
+
+def test_sigterm_to_dataset_build_parent_stops_its_workers_and_a_rerun_completes(tmp_path, warm):
+    out = tmp_path / "ds"
+    argv = ["dataset", "build", "--family", "window", "--n", "12", "--duration", "0.02", "--workers", "2",
+            "--no-progress", "--out", str(out)]
+    p = _cli(argv)
+    ready = lambda: (out / "_journal.jsonl").exists() or any(out.glob("part-*"))  # noqa: E731
+    rc, kids, err = _term_after(p, 2.0, ready)
+    assert rc == 130 and "interrupted; finished work is kept" in err, err[-2000:]
+    assert kids and not _alive(kids), f"orphaned: {_alive(kids)}"
+    r = _cli(argv)
+    r.communicate(timeout=300)
+    assert r.returncode == 0
+    from surrogate.dataset import info
+    assert info(out)["rows"] == 12

@@ -207,9 +207,12 @@ class DatasetStore:
         except Exception:  # noqa: BLE001 - `_table` names an unreadable file
             names = None
         want = [n for n, _ in columns(self.family)]
-        if names is not None and sorted(names) != sorted(want):
-            extra = sorted(set(names) - set(want))
-            missing = sorted(set(want) - set(names))
+        # a part of an older format may lack metric columns (read as missing values); never an
+        # input column of the family, nor a column of another family
+        needed = {"run_id", *get_family(self.family).input_cols, "physics_version", "seed", "duration", "settle"}
+        extra = sorted(set(names or want) - set(want))
+        missing = sorted(needed - set(names or want))
+        if extra or missing:
             raise InputError(self.field, f"{f}: a part of another dataset, not of this {self.family} dataset "
                                          f"{self.path} (columns {', '.join(extra) or 'none'} not in it; "
                                          f"{', '.join(missing) or 'none'} missing)")
