@@ -4,7 +4,7 @@ Every artefact that can be resumed or combined (a search study, a dataset and it
 parts, a replicate set, a surrogate model, an RL policy) records `identity(...)`:
 
 - ``family``, ``backend`` and ``model`` (the evaluator; ``model`` is the surrogate model's
-  resolved folder and the digest of its model.json, None for the simulator);
+  folder name and the digest of its model.json, None for the simulator);
 - ``bearing_hash``: a hash of the bearing's parsed values (`bearing_hash`), so that a comment
   or a ``source`` edit in its file changes nothing and an edited count or dimension does;
 - ``physics_version`` and ``physics`` (the switches that differ from the defaults,
@@ -69,16 +69,16 @@ def bearing_hash(bearing) -> str:
 
 
 def model_ref(path) -> str | None:
-    """The resolved folder of a surrogate model and the digest of its model.json (None: none)."""
+    """``NAME@DIGEST``: a surrogate model's folder name and the digest of its model.json (None:
+    none), the same wherever the folder is (a moved checkout resumes its studies)."""
     if path is None:
         return None
     p = Path(path).resolve()
-    mj = p / "model.json"
     try:
-        digest = hashlib.sha256(mj.read_bytes()).hexdigest()[:12]
+        digest = hashlib.sha256((p / "model.json").read_bytes()).hexdigest()[:12]
     except OSError:
         digest = "?"
-    return f"{p}@{digest}"
+    return f"{p.name}@{digest}"
 
 
 def physics_of(physics) -> tuple[str, dict]:
