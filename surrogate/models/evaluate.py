@@ -49,6 +49,13 @@ def evaluate(model_path, data, plots=None, baselines: bool = True, seed: int = 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         df = load(data, warn_version=False)
+    # a model is judged only on runs comparable with its training runs; another physics version
+    # is measured (with a warning), as documented
+    from cage_env.identity import check, model_identity
+    from ..dataset.store import manifest_identity
+    check(manifest_identity(man), model_identity(model.path), f"dataset {data}", f"model {model.path}", "data",
+          keys=("family", "bearing_hash", "physics", "duration", "settle", "fidelity"),
+          hint="evaluate it on a dataset of its own run settings")
     if str(man.get("physics_version")) != str(model.physics_version):
         check_physics_version(man.get("physics_version"), f"dataset {data} (model is physics_version "
                                                           f"{model.physics_version})")
