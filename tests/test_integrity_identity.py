@@ -471,3 +471,13 @@ def test_sigterm_to_dataset_build_parent_stops_its_workers_and_a_rerun_completes
     assert r.returncode == 0
     from surrogate.dataset import info
     assert info(out)["rows"] == 12
+
+
+def test_surrogate_evaluate_refuses_a_dataset_of_other_run_settings(datasets):
+    from cage_env.cli import main
+    from surrogate.models.evaluate import evaluate
+    with pytest.raises(InputError) as e:
+        evaluate(ROOT / "models" / "window", datasets / "base", baselines=False)
+    assert e.value.field == "data" and "0.02" in str(e.value) and "0.3" in str(e.value)
+    assert main(["surrogate", "evaluate", "--model", str(ROOT / "models" / "window"), "--data",
+                 str(datasets / "base"), "--no-baselines"]) == 2
