@@ -287,6 +287,7 @@ def test_search_study_refuses_another_evaluator_or_bearing(tmp_path):
         with pytest.raises(InputError) as e:
             open_study(_cfg(tmp_path, study_name=name, backend=second, duration=None))
         assert f"backend={first}, not {second}" in str(e.value)
+    open_study(_cfg(tmp_path, study_name="sim-first", backend="assisted", duration=None))   # its trials are simulations
 
 
 def test_search_study_written_before_the_identity_keys_resumes(tmp_path):

@@ -128,17 +128,17 @@ class SearchConfig:
         return self
 
     def identity(self) -> dict:
-        """The fields of `IDENTITY`: the study's settings and its evaluator's identity (a surrogate's
-        physics version is its model's; the assisted loop's numbers are the simulator's)."""
+        """The fields of `IDENTITY`: the study's settings and the identity of the evaluator whose
+        numbers its trials hold (a surrogate's physics version is its model's; the assisted loop's
+        trials hold simulations, so its backend is ``sim``: it shares a study with the simulator)."""
         from cage_env import identity as ident
         d = asdict(self)
         out = {k: d[k] for k in _BASE_IDENTITY}
+        backend = "sim" if self.backend == ASSISTED else self.backend
         model, version = None, None
-        if self.backend not in ("sim",):
+        if backend != "sim":
             model, version = _model_identity(self.family, self.model)
-            if self.backend == ASSISTED:
-                version = None
-        rec = ident.identity(self.family, self.backend, model, self.bearing, None, self.duration, self.settle,
+        rec = ident.identity(self.family, backend, model, self.bearing, None, self.duration, self.settle,
                              "reference", physics_version=version)
         out.update({k: rec[k] for k in IDENTITY[len(_BASE_IDENTITY):]})
         return out
