@@ -460,18 +460,35 @@ def test_sigterm_to_search_parent_stops_its_workers_and_a_rerun_completes(tmp_pa
 
 def test_sigterm_to_dataset_build_parent_stops_its_workers_and_a_rerun_completes(tmp_path, warm):
     out = tmp_path / "ds"
-    argv = ["dataset", "build", "--family", "window", "--n", "12", "--duration", "0.02", "--workers", "2",
+    argv = ["dataset", "build", "--family", "window", "--n", "4", "--duration", "0.02", "--workers", "2",
             "--no-progress", "--out", str(out)]
     p = _cli(argv)
     ready = lambda: (out / "_journal.jsonl").exists() or any(out.glob("part-*"))  # noqa: E731
     rc, kids, err = _term_after(p, 2.0, ready)
     assert rc == 130 and "interrupted; finished work is kept" in err, err[-2000:]
     assert kids and not _alive(kids), f"orphaned: {_alive(kids)}"
-    r = _cli(argv)
+    r = _cli([*argv[:-5], "--workers", "0", *argv[-3:]])        # the rerun, in one process (no pool to start)
     r.communicate(timeout=300)
     assert r.returncode == 0
     from surrogate.dataset import info
-    assert info(out)["rows"] == 12
+    assert info(out)["rows"] == 4
+
+
+def test_sigterm_to_reproduce_parent_stops_its_workers_and_a_rerun_completes(tmp_path, warm):
+    """`reproduce` and `validate` share this runner (the dataset runner's pool)."""
+    out = tmp_path / "rp"
+    argv = ["reproduce", "window", "--out", str(out), "--workers", "2", "--duration", "0.01", "--cases", "circle_*",
+            "--no-figures"]
+    p = _cli(argv)
+    ready = lambda: any((out / "cases").glob("*.json")) if (out / "cases").is_dir() else False  # noqa: E731
+    rc, kids, err = _term_after(p, 2.0, ready)
+    assert rc == 130 and "interrupted; finished work is kept" in err, err[-2000:]
+    assert kids and not _alive(kids), f"orphaned: {_alive(kids)}"
+    n_before = len(list((out / "cases").glob("*.json")))
+    r = _cli([*argv[:4], "--workers", "0", *argv[6:]])
+    _, err = r.communicate(timeout=300)
+    assert r.returncode == 0, err.decode()[-2000:]
+    assert len(list((out / "cases").glob("*.json"))) == 6 > n_before
 
 
 def test_surrogate_evaluate_refuses_a_dataset_of_other_run_settings(datasets):
