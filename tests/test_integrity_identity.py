@@ -8,6 +8,13 @@
   single key parses.
 - Design bounds: every crown parameter and clearance at both ends of its range, converted to
   SI and back, stays inside; a bearing file at the crown bounds loads and builds its design.
+- Identity (`cage_env.identity`): the bearing hash over value and non-value edits of a bearing
+  file; the legacy rule; search studies resumed with another evaluator, bearing or run length,
+  and one written before the keys; Parquet parts of other datasets under every reader; datasets
+  continued, replicate sets and model evaluations across identities; v1 runs and policies.
+- SIGTERM to the parent alone of `search --workers 2`, `dataset build --workers 2` and
+  `reproduce --workers 2` (real processes): exit 130, no child left, no trial RUNNING, and a
+  rerun completes the requested work.
 """
 from __future__ import annotations
 

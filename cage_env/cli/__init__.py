@@ -13,7 +13,8 @@ Public helpers for the layers above the simulator, which add their own sub-comma
   one-line note on stderr;
 - `emit_json`: one JSON document on stdout (NaN and inf as null);
 - `run(func, args)`: calls a command function with the exit-code contract (bad input 2,
-  interrupted 130, a command that stopped itself or a defect 1, the defect with its traceback);
+  interrupted 130: Ctrl-C or SIGTERM to the command's process, its workers stopped first; a
+  command that stopped itself or a defect 1, the defect with its traceback);
 - `main(argv)`: the console script.
 
 Layer commands come from the entry-point group ``cage_env.commands`` (name: the sub-command,
