@@ -18,11 +18,13 @@ def mo_id(env_id: str) -> str:
 ENV_IDS = (WINDOW.env_id, CROWN.env_id)
 #: The MO-Gymnasium ids (vector reward), at the version of the scalar ids.
 MO_ENV_IDS = (mo_id(WINDOW.env_id), mo_id(CROWN.env_id))
-#: id -> (entry point, whether Gymnasium's passive checker is off: it expects a scalar reward,
-#: and mo_gymnasium.make disables it too).
+#: id -> (entry point, whether Gymnasium's passive checker is off). The scalar ids make their
+#: environment inside `cage_env.envs.checker.CheckedEnv`, the stock checker's place, which
+#: survives a refused reset; the MO ids' vector reward is not what that checker expects (and
+#: mo_gymnasium.make disables it too).
 ENTRY_POINTS = {
-    WINDOW.env_id: ("cage_env.envs.cage_design:CageDesignEnv", False),
-    CROWN.env_id: ("cage_env.envs.crown_cage:CrownCageEnv", False),
+    WINDOW.env_id: ("cage_env.envs.checker:make_window", True),
+    CROWN.env_id: ("cage_env.envs.checker:make_crown", True),
     MO_ENV_IDS[0]: ("cage_env.envs.mo:MOCageDesignEnv", True),
     MO_ENV_IDS[1]: ("cage_env.envs.mo:MOCrownCageEnv", True),
 }

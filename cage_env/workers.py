@@ -38,8 +38,121 @@ def single_threaded_children():
                 os.environ[v] = old
 
 
-def _init_worker() -> None:
+# --------------------------------------------------------------------------- signals
+#: Exit code of a command stopped by SIGINT or SIGTERM (`cage_env.cli.app.run`): finished work
+#: is kept, the work in flight is stopped (a search marks its trials in flight FAIL "interrupted").
+INTERRUPTED_EXIT = 130
+
+
+def raise_interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt():
+    """Within the block, SIGTERM (what a supervisor or a batch scheduler sends to the process it
+    started) raises KeyboardInterrupt as Ctrl-C does, so that a command stops its workers and
+    keeps its finished work. Only in the main thread (elsewhere a no-op)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def watch_parent(signum=None, interval_s: float = 0.5) -> None:
+    """In a worker process: a daemon thread that sends `signum` (default SIGTERM) to this
+    process once its parent is gone (killed with SIGKILL, say), so that no worker outlives
+    the command that started it."""
+    import signal
+    import threading
+    import time
+    parent = os.getppid()
+    sig = signal.SIGTERM if signum is None else signum
+
+    def watch():
+        while True:
+            time.sleep(interval_s)
+            if os.getppid() != parent:
+                os.kill(os.getpid(), sig)
+                return
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def pool_worker_init() -> None:
+    """Initializer of a pool worker: one thread, and no life beyond its parent's."""
     pin_threads()
+    watch_parent()
+
+
+def _interrupt_then_exit(signum, frame):
+    import threading
+    t = threading.Timer(2.0, os._exit, (INTERRUPTED_EXIT,))   # no next task after the interrupted one
+    t.daemon = True
+    t.start()
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def interruptible_worker_init() -> None:
+    """Initializer of a pool worker whose task records its own interruption (a search marks its
+    trial in flight FAIL "interrupted"): SIGTERM raises KeyboardInterrupt in the task, and the
+    worker exits 2 s later instead of taking another task; as `pool_worker_init` otherwise."""
+    import signal
+    pool_worker_init()
+    signal.signal(signal.SIGTERM, _interrupt_then_exit)
+
+
+def stop_pool(executor, timeout_s: float = 5.0) -> None:
+    """Stop a `ProcessPoolExecutor` at once: cancel what has not started, terminate the worker
+    processes (their runs in flight are lost, not stored), wait up to `timeout_s` for them, then
+    kill what is left."""
+    import time
+    procs = list((getattr(executor, "_processes", None) or {}).values())
+    # futures cancelled by the caller must not be in the pool's table when it finds its workers
+    # gone: Python 3.11's executor would set an exception on them and print a traceback
+    pending = getattr(executor, "_pending_work_items", None)
+    if isinstance(pending, dict):
+        for key, item in list(pending.items()):
+            if item.future.cancel() or item.future.cancelled():
+                pending.pop(key, None)
+    for p in procs:
+        try:
+            p.terminate()
+        except (OSError, AttributeError):
+            pass
+    end = time.monotonic() + timeout_s
+    for p in procs:
+        p.join(max(0.0, end - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+    try:
+        executor.shutdown(wait=False, cancel_futures=True)
+    except Exception:  # noqa: BLE001 - a broken pool has nothing left to shut down
+        pass
+
+
+@contextlib.contextmanager
+def process_pool(max_workers: int, mp_context=None, initializer=None, initargs=()):
+    """A `ProcessPoolExecutor` (spawn by default; workers in `pool_worker_init` unless
+    `initializer` is given) that is stopped at once (`stop_pool`) when the block is left by an
+    exception, KeyboardInterrupt included, and shut down normally otherwise."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    ex = cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=mp_context or mp.get_context("spawn"),
+                                initializer=initializer or pool_worker_init, initargs=initargs)
+    try:
+        yield ex
+    except BaseException:
+        stop_pool(ex)
+        raise
+    else:
+        ex.shutdown(wait=True)
 
 
 class SerialExecutor(cf.Executor):
@@ -111,11 +224,11 @@ def make_executor(workers: int = 1, scheduler: str | None = None):
     import multiprocessing as mp
     with single_threaded_children():
         ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                    initializer=_init_worker)
+                                    initializer=pool_worker_init)
         try:
             yield ex, 2 * workers, {"executor": "processes", "workers": workers}
-        except BaseException:
-            ex.shutdown(wait=False, cancel_futures=True)
+        except BaseException:           # Ctrl-C, SIGTERM, an error: the workers stop now
+            stop_pool(ex)
             raise
         else:
             ex.shutdown(wait=True)

@@ -48,7 +48,14 @@ SAMPLERS = ("tpe", "nsga2", "gp", "random")
 ASSISTED = "assisted"
 GP_SLOW_TRIALS = 300
 # Fields that make two studies comparable; a resumed study must agree on all of them.
-IDENTITY = ("family", "bearing", "fa", "fr", "rpm", "objectives", "layout_space", "duration", "settle", "sim_seed")
+# With the evaluator's identity (`cage_env.identity`): backend, model, a hash of the bearing's
+# parsed values, physics version and switches, fidelity. A study written before the identity
+# keys existed lacks them: fidelity reads as "reference", physics as the defaults, the others
+# are not compared (`cage_env.identity.first_mismatch`).
+IDENTITY = ("family", "bearing", "fa", "fr", "rpm", "objectives", "layout_space", "duration", "settle", "sim_seed",
+            "backend", "model", "bearing_hash", "physics_version", "physics", "fidelity")
+#: The keys a study of every age records (compared strictly).
+_BASE_IDENTITY = IDENTITY[:10]
 
 
 @dataclass
@@ -126,8 +133,38 @@ class SearchConfig:
         return self
 
     def identity(self) -> dict:
+        """The fields of `IDENTITY`: the study's settings and the identity of the evaluator whose
+        numbers its trials hold (a surrogate's physics version is its model's; the assisted loop's
+        trials hold simulations, so its backend is ``sim``: it shares a study with the simulator)."""
+        from cage_env import identity as ident
         d = asdict(self)
-        return {k: d[k] for k in IDENTITY}
+        out = {k: d[k] for k in _BASE_IDENTITY}
+        backend = "sim" if self.backend == ASSISTED else self.backend
+        model, version = None, None
+        if backend != "sim":
+            model, version = _model_identity(self.family, self.model)
+        # the rung that ran (what ``screen`` named when the study began, should it change later)
+        fidelity = "reference"
+        if backend == "sim":
+            from cage_env.fidelity import resolve
+            fidelity = resolve(self.fidelity, self.family)[1].name
+        rec = ident.identity(self.family, backend, model, self.bearing, None, self.duration, self.settle,
+                             fidelity, physics_version=version)
+        out.update({k: rec[k] for k in IDENTITY[len(_BASE_IDENTITY):]})
+        return out
+
+
+def _model_identity(family: str, model) -> tuple:
+    """(model reference, physics_version) of the surrogate model a search names (None: the shipped one)."""
+    import json
+    from cage_env import identity as ident
+    try:
+        from surrogate import default_model_path
+        p = Path(model) if model is not None else default_model_path(family)
+        version = json.loads((p / "model.json").read_text()).get("physics_version")
+    except Exception:  # noqa: BLE001 - a missing model is refused by its evaluator, with its own message
+        return (None if model is None else str(model)), None
+    return ident.model_ref(p), None if version is None else str(version)
 
 
 def backends() -> tuple:
@@ -295,11 +332,14 @@ def open_study(cfg: SearchConfig, worker: int = 0, n_existing: int | None = None
         except Exception:  # noqa: BLE001 - cosmetic (dashboard labels)
             pass
     else:
-        diff = [k for k in IDENTITY if _norm_val(old.get(k)) != _norm_val(ident[k])]
-        if diff:
-            k = diff[0]
-            raise InputError("study", f"{cfg.study_name!r} in {_safe_url(cfg.storage)} was run with {k}={old.get(k)}, "
-                                      f"not {ident[k]}; use another --study name (or the same {k})")
+        from cage_env.identity import first_mismatch
+        diff = [k for k in _BASE_IDENTITY if _norm_val(old.get(k)) != _norm_val(ident[k])]
+        bad = (diff[0], old.get(diff[0]), ident[diff[0]]) if diff else \
+            first_mismatch(old, ident, IDENTITY[len(_BASE_IDENTITY):])
+        if bad:
+            k, was, now = bad
+            raise InputError("study", f"{cfg.study_name!r} in {_safe_url(cfg.storage)} was run with {k}={was}, "
+                                      f"not {now}; use another --study name (or the same {k})")
     if n_existing is None:
         n_existing = len(study.get_trials(deepcopy=False))
     study.sampler = make_sampler(cfg.sampler, sampler_seed(cfg.seed, worker, n_existing), cfg.population)
@@ -433,8 +473,14 @@ def split(n: int, k: int) -> list[int]:
 
 def _worker_main(cfg_dict: dict, n: int, worker: int, n_existing: int, queue, stop_event) -> None:
     """Entry point of a worker process (spawn context). Stops before its next trial once the
-    parent sets `stop_event` (another worker hit an error, or the failure guard fired)."""
+    parent sets `stop_event` (another worker hit an error, or the failure guard fired). SIGTERM
+    (the parent's `terminate`) stops it as SIGINT does, and so does its parent's death: the trial
+    in flight is marked FAIL "interrupted" before it exits."""
+    import signal
+    from cage_env.workers import raise_interrupt, watch_parent
     pin_threads()
+    signal.signal(signal.SIGTERM, raise_interrupt)
+    watch_parent(signal.SIGINT)
     cfg = SearchConfig(**cfg_dict)
     try:
         run_trials(cfg, n, worker=worker, n_existing=n_existing, stop=stop_event.is_set,
@@ -510,7 +556,6 @@ def run_search(cfg: SearchConfig, n_trials: int, workers: int = 1, progress: boo
 def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
     import multiprocessing as mp
     import queue as queue_mod
-    import signal
     # Check the input and create the study once before the workers start (run_search warmed the numba cache).
     n_existing = len(open_study(cfg).study.get_trials(deepcopy=False))
     make_search_evaluator(cfg, _bearing(cfg))
@@ -559,16 +604,7 @@ def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
         for p in procs:
             p.join(timeout=30)
     except KeyboardInterrupt:
-        for p in procs:     # the terminal sends SIGINT to the workers too; a kill of the parent alone does not
-            if p.is_alive():
-                try:
-                    os.kill(p.pid, signal.SIGINT)
-                except OSError:
-                    pass
-        for p in procs:
-            p.join(timeout=30)
-            if p.is_alive():
-                p.terminate()
+        _stop_workers(procs, cfg)
         raise
     if errors:
         raise RuntimeError("\n".join(errors))
@@ -576,6 +612,44 @@ def _run_workers(cfg: SearchConfig, shares: list[int], tick) -> None:
         raise InputError(*input_error)
     if aborted is not None:
         raise aborted
+
+
+#: Seconds a search worker has to mark its trial in flight FAIL after SIGINT, then after SIGTERM.
+STOP_GRACE_S = (8.0, 4.0)
+
+
+def _stop_workers(procs, cfg: SearchConfig) -> None:
+    """On Ctrl-C or SIGTERM to the parent: SIGINT to each worker still alive (the terminal sends
+    it to the whole group, a supervisor's kill reaches the parent alone), SIGTERM to those still
+    alive after `STOP_GRACE_S`, SIGKILL after that; then every trial still RUNNING whose process
+    is gone is marked FAIL "interrupted" (and its parameters enqueued again), so that none is
+    left RUNNING when the parent exits."""
+    import signal
+    for p in procs:
+        if p.is_alive():
+            try:
+                os.kill(p.pid, signal.SIGINT)
+            except OSError:
+                pass
+    for action, grace in ((lambda p: p.terminate(), STOP_GRACE_S[0]), (lambda p: p.kill(), STOP_GRACE_S[1])):
+        end = time.monotonic() + grace
+        for p in procs:
+            p.join(max(0.0, end - time.monotonic()))
+        alive = [p for p in procs if p.is_alive()]
+        if not alive:
+            break
+        for p in alive:
+            try:
+                action(p)
+            except OSError:
+                pass
+    for p in procs:
+        p.join(2.0)
+    try:
+        from .heartbeat import reap_stale_trials
+        reap_stale_trials(open_study(cfg).study, cfg.grace_s)
+    except Exception:  # noqa: BLE001 - the storage itself may be what failed; the next search reaps them
+        pass
 
 
 def _bearing(cfg):
