@@ -155,3 +155,17 @@ def check_outputs(args) -> None:
     except InputError:
         _remove(made)
         raise
+    args._made_outputs = made
+
+
+def undo_outputs(args) -> None:
+    """Remove the folders `check_outputs` created for a command that was then refused (bad input
+    found after the output check): each only if it holds nothing but the command's marker."""
+    from .owned import MARKER
+    for d in reversed(getattr(args, "_made_outputs", [])):
+        try:
+            if {p.name for p in d.iterdir()} <= {MARKER}:
+                (d / MARKER).unlink(missing_ok=True)
+                os.rmdir(d)
+        except OSError:
+            pass

@@ -26,6 +26,8 @@ def run(func, args, prog: str = "cage-env") -> int:
             func(args)
         sys.stdout.flush()              # a reader that went away is seen here, not at exit
     except InputError as exc:
+        from ..outputs import undo_outputs
+        undo_outputs(args)              # a refused command leaves no folder behind
         msg = str(exc).strip().splitlines()
         sys.stderr.write(f"{prog}: error: " + " ".join(m.strip() for m in msg)[:400] + "\n")
         return 2
