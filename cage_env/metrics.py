@@ -252,7 +252,12 @@ def compute_metrics(model, ts, ys, auxs, acc, peak_pocket, settle: float, accs=N
     n_imp = acc[integ.ACC_NIMP]
     wear_end = float(ys[-1, W:W + Z].sum())
     t_span = ts[-1] - acc[integ.ACC_T0]
-    wear_rate = (wear_end - acc[integ.ACC_WEAR0]) / t_span if t_span > 0 else 0.0
+    d_wear = wear_end - acc[integ.ACC_WEAR0]
+    # the volume is a quadrature of a rate >= 0 whose Dormand-Prince weights include a negative
+    # one: a change within rounding of the volume (or below 1e-30 m³) is no wear, not a negative
+    if d_wear < 0.0 and -d_wear <= 1e-12 * max(abs(wear_end), abs(acc[integ.ACC_WEAR0])) + 1e-30:
+        d_wear = 0.0
+    wear_rate = d_wear / t_span if t_span > 0 else 0.0
     wear_alt = acc[integ.ACC_WEAR_ALT] / t_span if t_span > 0 else 0.0
     asperity_reading = model.P[L.WEAR_ASP] > 0.0
     wear_asp, wear_full = (wear_rate, wear_alt) if asperity_reading else (wear_alt, wear_rate)
