@@ -94,6 +94,24 @@ def rolling_resistance(P, q, a, b, rx, ubar, ex, ey, ez, nx, ny, nz, wbx, wby, w
     return mr * kx_, mr * ky_, mr * kz_, mr * kz_, loss
 
 
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def groove_geometry(P, rb, bx, by, bz, cx, cy, cz, r_g, f):
+    """A ball at b against the groove of a ring centred at c (groove-centre circle of radius r_g
+    in the plane z = cz; the point on it nearest the ball is the curvature centre): the radial
+    unit vector (erx, ery) of the ball about the ring axis, the approach δ, the unit normal n from
+    the curvature centre to the ball and the distance between them."""
+    px = bx - cx
+    py = by - cy
+    rr = math.sqrt(px * px + py * py)
+    erx = px / rr
+    ery = py / rr
+    dx = bx - (cx + r_g * erx)
+    dy = by - (cy + r_g * ery)
+    dz = bz - cz
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return erx, ery, dist - (f * P[L.DW] - rb), dx / dist, dy / dist, dz / dist, dist
+
+
 @nb.njit(cache=True, fastmath=FASTMATH)
 def race_contact(P, I, sxi, swt, rb, bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
                  cx, cy, cz, vcx, vcy, vcz, wring, r_g, vr_g, f, rd, inner, vimp_c):
@@ -108,23 +126,7 @@ def race_contact(P, I, sxi, swt, rb, bx, by, bz, vbx, vby, vbz, wbx, wby, wbz,
     accepted step).
     """
     dw = P[L.DW]
-    # radial unit vector of the ball about the ring axis
-    px = bx - cx
-    py = by - cy
-    rr = math.sqrt(px * px + py * py)
-    erx = px / rr
-    ery = py / rr
-    gx = cx + r_g * erx
-    gy = cy + r_g * ery
-    gz = cz
-    dx = bx - gx
-    dy = by - gy
-    dz = bz - gz
-    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-    delta = dist - (f * dw - rb)
-    nx = dx / dist
-    ny = dy / dist
-    nz = dz / dist
+    erx, ery, delta, nx, ny, nz, dist = groove_geometry(P, rb, bx, by, bz, cx, cy, cz, r_g, f)
     # approach rate: ball velocity relative to the groove centre (ring translation, waviness), along n
     ddot = (vbx - vcx - vr_g * erx) * nx + (vby - vcy - vr_g * ery) * ny + (vbz - vcz) * nz
     zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, delta, ddot, 0.0, 0.0, 0.0, 0.0)
@@ -228,19 +230,7 @@ def _groove_load(P, rb, bx, by, bz, cx, cy, cz, r_g, f, inner):
     """Elastic load of one groove on a ball at b (the geometry of `race_contact`, no damping):
     (Q, dQ/dδ, n, distance from the groove centre); Q = 0 where the contact is open."""
     dw = P[L.DW]
-    px = bx - cx
-    py = by - cy
-    rr = math.sqrt(px * px + py * py)
-    erx = px / rr
-    ery = py / rr
-    dx = bx - (cx + r_g * erx)
-    dy = by - (cy + r_g * ery)
-    dz = bz - cz
-    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-    delta = dist - (f * dw - rb)
-    nx = dx / dist
-    ny = dy / dist
-    nz = dz / dist
+    erx, ery, delta, nx, ny, nz, dist = groove_geometry(P, rb, bx, by, bz, cx, cy, cz, r_g, f)
     if delta <= 0.0:
         return 0.0, 0.0, nx, ny, nz, dist
     cos_a = abs(nx * erx + ny * ery)
