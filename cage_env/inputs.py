@@ -25,9 +25,10 @@ MAX_LOAD_N = 1.0e5
 MAX_RPM = 1.0e5
 
 
-#: Relative tolerance of a design bound: a value converted to SI and back (mm → m → mm, as a
+#: Relative tolerance of a design bound (1e-12: far above a round trip's 2e-16, far below a real
+#: excursion): a value converted to SI and back (mm → m → mm, as a
 #: bearing file's crown_Rz_mm = 9.0 becomes 9.000000000000002) stays inside its own bound.
-BOUND_RTOL = 1e-9
+BOUND_RTOL = 1e-12
 
 
 def check_dimension(field: str, value, lo: float, hi: float, unit: str = "mm") -> float:
