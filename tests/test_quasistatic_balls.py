@@ -5,7 +5,8 @@ motion (`cage_env.physics.race.ball_equilibrium`). What must not change: the kin
 (cage speed within 1 % of the pure-rolling speed under a heavy axial load), the quasi-static
 cross-check of the ball loads (3 % of the largest load), and the mean ball loads and contact
 angles of the full dynamic model at the same condition (3 %); and a run must stay
-bit-identical (the warm start is the accepted state).
+bit-identical (the warm start is the accepted state). Its energy bookkeeping is tested beside
+the full model's (tests/test_tribology.py).
 """
 import numpy as np
 import pytest
@@ -90,26 +91,6 @@ def test_a_quasistatic_run_is_bit_identical():
     assert a.ok and b.ok
     assert a.metrics == b.metrics
     assert np.array_equal(a.series["y_final"], b.series["y_final"])
-
-
-def test_energy_bookkeeping():
-    """Drive work − dissipated energy = change of mechanical energy, to the integration error of
-    the two integrated powers (1e-3 of the drive work, as for the full model): moving each
-    solved ball onto its equilibrium between steps neither makes nor loses energy."""
-    from cage_env.inputs import WindowDesign
-    from cage_env.model import build_model
-    from cage_env.physics import layout as L
-    from cage_env.physics.energy import total_energy
-    cond = Condition(50, 100, 3000)
-    r = simulate(B, "circle", cond, duration=0.02, settle=0.01, physics=QS)
-    assert r.ok, r.reason
-    m = build_model(B, WindowDesign("circle"), cond, physics=QS)
-    y0, y1 = r.series["y0"], r.series["y_final"]
-    E = L.energy_base(m.Z)
-    de = total_energy(y1, m.P, m.I, m.shapes, m.pk, m.rball) - total_energy(y0, m.P, m.I, m.shapes, m.pk, m.rball)
-    w_drive, w_loss = y1[E] - y0[E], y1[E + 1] - y0[E + 1]
-    assert w_drive > 0 and w_loss > 0
-    assert abs(w_drive - w_loss - de) < 1e-3 * w_drive
 
 
 @pytest.mark.slow

@@ -166,14 +166,19 @@ def test_coulomb_friction_of_one_ball_without_film():
 
 
 @pytest.mark.physics
-def test_energy_bookkeeping_window():
+@pytest.mark.parametrize("ball_model", ["dynamic", "quasistatic"])
+def test_energy_bookkeeping_window(ball_model):
     """Over a run, drive work − dissipated energy = change of mechanical energy. The residual is
-    the integration error of two integrated powers (rtol 1e-5): 1e-3 of the drive work."""
+    the integration error of two integrated powers (rtol 1e-5): 1e-3 of the drive work. The
+    quasi-static balls too: moving each solved ball onto its equilibrium between steps neither
+    makes nor loses energy."""
+    from cage_env.inputs import PhysicsOptions
     from cage_env.physics.energy import total_energy
     from cage_env.simulate import simulate
-    r = simulate(B7, WindowDesign("circle"), Condition(50, 100, 3000), duration=0.02, settle=0.01, seed=0)
+    ph = PhysicsOptions(ball_model=ball_model)
+    r = simulate(B7, WindowDesign("circle"), Condition(50, 100, 3000), duration=0.02, settle=0.01, seed=0, physics=ph)
     assert r.ok, r.reason
-    m = build_model(B7, WindowDesign("circle"), Condition(50, 100, 3000), seed=0)
+    m = build_model(B7, WindowDesign("circle"), Condition(50, 100, 3000), seed=0, physics=ph)
     y0, y1 = r.series["y0"], r.series["y_final"]
     E = L.energy_base(m.Z)
     de = total_energy(y1, m.P, m.I, m.shapes, m.pk, m.rball) - total_energy(y0, m.P, m.I, m.shapes, m.pk, m.rball)
